@@ -1,0 +1,520 @@
+"""The decentralized prescribed-performance formation controller (paper, section 4.1).
+
+Each vehicle i computes its command from its own measurements only:
+
+* the relative position of each neighbour j, ``rel_ij = R(psi_i)^T (p_j - p_i)``
+  [m, body frame FRD of i] (sonar / acoustic ranging and bearing);
+* its own body velocity ``nu_i = [u, v, w, r]`` over ground (DVL and gyro);
+* its depth and heading (pressure sensor and compass);
+* the leader only: its absolute position (USBL) and the reference p_d(t).
+
+Per vehicle, eq. 10 reads (its row of ``-k_E R^T Xi_E E``, written in the body frame)::
+
+    v_d,i = k_E sum_{j in N_i} xi_ij E_ij rel_ij / ||rel_ij||
+            + [i = leader] R(psi_0)^T (p_d_dot - k_P (p_0 - p_d))
+
+followed by the velocity funnel and the force law (eqs. 14-17)::
+
+    v_err = v_i - v_d,i,   tau = -k_V Xi_Ev E_v
+
+Yaw aligns the longitudinal axis with v_d (a PD on the bearing of v_d in the
+body frame), depth is held by a PID on the pressure depth (planar formations).
+
+Every function is vectorised: leading axes are batch axes (independent runs),
+then vehicles (n) or half-edges (H, one row per measured neighbour, see
+:meth:`auv_formation.graph.Graph.half_edges`), then components. The same
+:class:`FormationController` therefore runs one vehicle on its onboard
+computer (n = 1) or a whole fleet in a batch study, where each vehicle's row
+still depends on that vehicle's measurements only (a tested property).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from auv_formation.errors import ConfigError
+from auv_formation.performance import (DistanceFunnel, inside_distance_funnel, modulated_distance_error,
+                                       modulated_velocity_error)
+from auv_formation.trajectory import Trajectory
+
+
+# --------------------------------------------------------------------------- parameters
+def _finite(where: str, value: float, positive: bool = False, nonneg: bool = False) -> float:
+    if not isinstance(value, (int, float, np.floating)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ConfigError(f"{where}: must be a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise ConfigError(f"{where} = {value}: must be > 0")
+    if nonneg and value < 0:
+        raise ConfigError(f"{where} = {value}: must be >= 0")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Control gains of eqs. 10 and 15 (see README, "Gains", for why they differ from the paper's)."""
+
+    k_E: float = 0.1
+    """Distance-law gain [m^2/s]."""
+    k_P: float = 2.0
+    """Leader position gain [1/s]."""
+    k_V: float = 10.0
+    """Velocity-law gain [N m/s]."""
+    k_I: float = 0.0
+    """Followers' integral gain on their distance-law velocity [1/s] (0: the paper's law exactly)."""
+
+    def __post_init__(self) -> None:
+        for name in ("k_E", "k_P", "k_V"):
+            _finite(f"gains.{name}", getattr(self, name), positive=True)
+        _finite("gains.k_I", self.k_I, nonneg=True)
+
+
+@dataclass(frozen=True)
+class VelocityFunnelSpec:
+    """Velocity performance functions rho_v(t) = (rho_v0 - rho_inf) exp(-lambda t) + rho_inf, per body axis.
+
+    Step 4 of the paper: the initial widths are set from the vehicle's own
+    initial velocity error, ``rho_v0 = max(initial_min, initial_margin * |v_err(0)|)``,
+    so the initial error lies strictly inside.
+    """
+
+    rho_inf: tuple[float, float, float] = (0.3, 0.3, 0.3)
+    """Steady-state widths (u, v, w) [m/s]."""
+    decay_rate: float = 0.5
+    """lambda_v [1/s]."""
+    initial_margin: float = 2.0
+    """Factor (> 1) on the initial |velocity error|."""
+    initial_min: float = 0.6
+    """Smallest initial width [m/s] (>= every rho_inf)."""
+
+    def __post_init__(self) -> None:
+        if len(self.rho_inf) != 3:
+            raise ConfigError(f"velocity_funnel.rho_inf_mps: need 3 widths (u, v, w), got {self.rho_inf!r}")
+        for k, v in enumerate(self.rho_inf):
+            _finite(f"velocity_funnel.rho_inf_mps[{k}]", v, positive=True)
+        _finite("velocity_funnel.decay_rate_per_s", self.decay_rate, positive=True)
+        if _finite("velocity_funnel.initial_margin", self.initial_margin) <= 1.0:
+            raise ConfigError(
+                f"velocity_funnel.initial_margin = {self.initial_margin}: must be > 1 so the initial "
+                f"velocity error lies strictly inside its funnel (paper, step 4)"
+            )
+        if _finite("velocity_funnel.initial_min_mps", self.initial_min, positive=True) < max(self.rho_inf):
+            raise ConfigError(
+                f"velocity_funnel.initial_min_mps = {self.initial_min}: must be >= the largest steady-state "
+                f"width {max(self.rho_inf)} (funnels shrink, they do not grow)"
+            )
+
+
+@dataclass(frozen=True)
+class YawSpec:
+    """Heading control: align the body x axis with the commanded velocity."""
+
+    k_psi: float = 1.0
+    """Proportional gain on the bearing of v_d [N m/rad]."""
+    k_r: float = 0.6
+    """Yaw-rate damping [N m s/rad]."""
+    blend_speed: float = 0.1
+    """Below this commanded speed [m/s] the heading term fades out (the bearing of a tiny v_d is noise)."""
+
+    def __post_init__(self) -> None:
+        _finite("yaw.k_psi", self.k_psi, nonneg=True)
+        _finite("yaw.k_r", self.k_r, nonneg=True)
+        _finite("yaw.blend_speed_mps", self.blend_speed, positive=True)
+
+
+@dataclass(frozen=True)
+class DepthSpec:
+    """Depth PID for planar formations (paper: "stabilized close to 10 m by an independent fixed-gain PID")."""
+
+    target: float = 10.0
+    """Target depth [m, NED z]."""
+    k_p: float = 40.0
+    """[N/m]."""
+    k_i: float = 8.0
+    """[N/(m s)]."""
+    k_d: float = 30.0
+    """On the measured heave rate [N s/m]."""
+    integral_limit: float = 5.0
+    """Anti-windup bound on the integral term's force [N]."""
+
+    def __post_init__(self) -> None:
+        _finite("depth.target_m", self.target)
+        for name in ("k_p", "k_i", "k_d", "integral_limit"):
+            _finite(f"depth.{name}", getattr(self, name), nonneg=True)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Command limits: what the controller asks for, never more."""
+
+    max_speed: float = 1.0
+    """Largest commanded speed |v_d| [m/s]."""
+    max_force: tuple[float, float, float] = (30.0, 30.0, 30.0)
+    """Largest force per body axis (X, Y, Z) [N]."""
+    max_torque: float = 5.0
+    """Largest yaw torque [N m]."""
+
+    def __post_init__(self) -> None:
+        _finite("limits.max_speed_mps", self.max_speed, positive=True)
+        if len(self.max_force) != 3:
+            raise ConfigError(f"limits.max_force_n: need 3 values (X, Y, Z), got {self.max_force!r}")
+        for k, v in enumerate(self.max_force):
+            _finite(f"limits.max_force_n[{k}]", v, positive=True)
+        _finite("limits.max_torque_nm", self.max_torque, positive=True)
+
+
+@dataclass(frozen=True)
+class FunnelSpec:
+    """Distance-funnel specification shared by all edges (paper: 0.4 m, 4 m, 0.1 m, 1/5 s^-1)."""
+
+    safety_distance: float = 0.4
+    sensing_range: float = 4.0
+    steady_state_error: float = 0.1
+    decay_rate: float = 0.2
+
+    def for_distances(self, d_star: np.ndarray) -> DistanceFunnel:
+        return DistanceFunnel(np.asarray(d_star, dtype=float), self.safety_distance, self.sensing_range,
+                              self.steady_state_error, self.decay_rate)
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Everything a vehicle's controller needs besides its neighbour list."""
+
+    dims: int = 2
+    """2: formation in the horizontal plane, depth by PID; 3: formation in space."""
+    rate_hz: float = 50.0
+    """Control rate [Hz] (the period the law was tuned for)."""
+    funnel: FunnelSpec = field(default_factory=FunnelSpec)
+    gains: Gains = field(default_factory=Gains)
+    velocity_funnel: VelocityFunnelSpec = field(default_factory=VelocityFunnelSpec)
+    yaw: YawSpec = field(default_factory=YawSpec)
+    depth: DepthSpec = field(default_factory=DepthSpec)
+    limits: Limits = field(default_factory=Limits)
+
+    def __post_init__(self) -> None:
+        if self.dims not in (2, 3):
+            raise ConfigError(f"controller.dims = {self.dims!r}: must be 2 (planar, depth PID) or 3")
+        _finite("controller.rate_hz", self.rate_hz, positive=True)
+
+
+# --------------------------------------------------------------------------- pure laws
+def segment_matrix(owner: np.ndarray, n: int) -> np.ndarray:
+    """S (n, H) with S[i, h] = 1 when half-edge h belongs to vehicle i: sums per-neighbour terms per vehicle."""
+    S = np.zeros((n, len(owner)))
+    S[np.asarray(owner, dtype=np.intp), np.arange(len(owner))] = 1.0
+    return S
+
+
+def formation_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.ndarray, rho_lo: np.ndarray,
+                       rho_hi: np.ndarray, k_E: float, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance law of eq. 10 per vehicle, in each vehicle's body frame.
+
+    ``v_i = k_E sum_{j in N_i} xi_ij E_ij rel_ij / ||rel_ij||`` (vehicle i's rows
+    of ``-k_E R^T Xi_E E``, since ``rel_ij = -(p_i - p_j)`` in i's frame).
+
+    Parameters
+    ----------
+    rel : (..., H, d)
+        Relative position of each measured neighbour [m, body frame of its owner]; finite.
+    rel_ok : (..., H) bool or None
+        Which measurements are usable; the others contribute nothing (their values must still be finite).
+    d_star, rho_lo, rho_hi : (H,)
+        Desired distance and funnel widths of each half-edge's edge [m].
+    k_E : float
+        Gain [m^2/s].
+    S : (n, H)
+        Owner matrix from :func:`segment_matrix`.
+
+    Returns
+    -------
+    v_form : (..., n, d) commanded velocity [m/s, body frame]
+    e : (..., H) distance errors [m]
+    """
+    if rel.shape[-1] == 2:
+        dist = np.hypot(rel[..., 0], rel[..., 1])
+    else:
+        dist = np.sqrt(np.einsum("...i,...i->...", rel, rel))
+    e = dist - d_star
+    E, xi = modulated_distance_error(e, rho_lo, rho_hi)
+    xi *= E
+    xi *= k_E
+    xi /= np.fmax(dist, 1e-9)
+    if rel_ok is not None:
+        xi *= rel_ok
+    return S @ (rel * xi[..., None]), e
+
+
+_PERP = np.array([-1.0, 1.0])
+
+
+def rotate(v: np.ndarray, c: np.ndarray, s: np.ndarray, inverse: bool = False) -> np.ndarray:
+    """R(psi) v (body to compass axes) or, with ``inverse``, R(psi)^T v, about the vertical axis.
+
+    v : (..., 2|3) horizontal first; c, s : (...) cos and sin of psi. A third (vertical) component is kept.
+    """
+    out = v * c[..., None]
+    turn = v[..., 1::-1] * _PERP          # [-v_y, v_x]
+    turn *= (-s if inverse else s)[..., None]
+    out[..., :2] += turn
+    if v.shape[-1] == 3:
+        out[..., 2] = v[..., 2]
+    return out
+
+
+def leader_velocity(p: np.ndarray, p_d: np.ndarray, v_ref: np.ndarray, k_P: float) -> np.ndarray:
+    """Leader tracking term of eq. 10, ``p_d_dot - k_P (p_0 - p_d)`` [m/s, NED axes].
+
+    p, p_d, v_ref : (..., d) [m, m, m/s, NED]. Rotate it into the body frame with :func:`rotate`.
+    """
+    world = p_d - p
+    world *= k_P
+    world += v_ref
+    return world
+
+
+def limit_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    """v scaled down (direction kept) to norm <= limit along the last axis."""
+    if v.shape[-1] == 2:
+        norm = np.hypot(v[..., 0], v[..., 1])
+    else:
+        norm = np.sqrt(np.einsum("...i,...i->...", v, v))
+    return v * (limit / np.fmax(norm, limit))[..., None]
+
+
+def velocity_force(v_err: np.ndarray, rho_v: np.ndarray, k_V: float) -> np.ndarray:
+    """Force law of eq. 15, ``tau = -k_V Xi_Ev E_v`` [N] (before the actuator limits)."""
+    Ev, xi = modulated_velocity_error(v_err, rho_v)
+    xi *= Ev
+    xi *= -k_V
+    return xi
+
+
+def saturate(tau: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """Clamp each axis of ``tau`` to +-limits in place (NaN becomes -limit) and return it."""
+    np.fmax(tau, -limits, out=tau)
+    return np.fmin(tau, limits, out=tau)
+
+
+def yaw_torque(v_d_body: np.ndarray, r: np.ndarray, spec: YawSpec) -> np.ndarray:
+    """Yaw torque aligning the body x axis with the commanded horizontal velocity [N m] (before limits).
+
+    ``k_psi w atan2(v_y, v_x) - k_r r`` with ``w = min(|v_d| / blend_speed, 1)``.
+    v_d_body : (..., >=2) commanded velocity [m/s, FRD]; r : (...) yaw rate [rad/s].
+    """
+    vx, vy = v_d_body[..., 0], v_d_body[..., 1]
+    weight = np.fmin(np.hypot(vx, vy) * (spec.k_psi / spec.blend_speed), spec.k_psi)
+    weight *= np.arctan2(vy, vx)
+    weight -= spec.k_r * r
+    return weight
+
+
+def depth_pid(depth: np.ndarray, w: np.ndarray, integral: np.ndarray, dt: float, spec: DepthSpec
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Depth PID: heave force [N, FRD, + down] (before limits) and the updated integral of the depth error [m s].
+
+    Derivative on the measured heave rate ``w`` (no kick on target changes);
+    the integral is clamped so its force stays within ``spec.integral_limit``
+    (anti-windup).
+    """
+    err = spec.target - depth
+    integral = integral + err * dt
+    if spec.k_i > 0:
+        bound = spec.integral_limit / spec.k_i
+        integral = np.fmin(np.fmax(integral, -bound), bound)
+    tau = spec.k_p * err
+    tau += spec.k_i * integral
+    tau -= spec.k_d * w
+    return tau, integral
+
+
+# --------------------------------------------------------------------------- composition
+@dataclass
+class Measurements:
+    """One control step's inputs for the vehicles a controller serves (see module docstring for shapes)."""
+
+    rel: np.ndarray
+    """Relative position of each neighbour (..., H, 3) [m, body frame FRD of the owner]; finite."""
+    nu: np.ndarray
+    """Own body velocity over ground (..., n, 4): u, v, w [m/s, FRD], r [rad/s]."""
+    depth: np.ndarray
+    """Own depth (..., n) [m]."""
+    heading: np.ndarray
+    """Own heading psi (..., n) [rad, from north]."""
+    position: np.ndarray | None = None
+    """Absolute position (..., n, 3) [m, NED]; only the leader's row is used (USBL)."""
+    rel_ok: np.ndarray | None = None
+    """Usable neighbour measurements (..., H) bool; None means all."""
+
+
+class Status:
+    """What the controller did in one step, for the status topic and the report.
+
+    Masks are computed on first use (the batch study logs the raw arrays and
+    evaluates them afterwards, in one vectorised pass).
+    """
+
+    __slots__ = ("t", "e", "rho_lo", "rho_hi", "v_d", "v_err", "rho_v", "tau", "limits", "rel_ok")
+
+    def __init__(self, t: float, e: np.ndarray, rho_lo: np.ndarray, rho_hi: np.ndarray, v_d: np.ndarray,
+                 v_err: np.ndarray, rho_v: np.ndarray, tau: np.ndarray, limits: np.ndarray,
+                 rel_ok: np.ndarray | None) -> None:
+        self.t = t
+        """Mission time [s]."""
+        self.e = e
+        """Distance error of each measured neighbour (..., H) [m]."""
+        self.rho_lo = rho_lo
+        """Lower funnel width (H,) [m]; the funnel is -rho_lo < e < rho_hi."""
+        self.rho_hi = rho_hi
+        """Upper funnel width (H,) [m]."""
+        self.v_d = v_d
+        """Commanded velocity (..., n, dims) [m/s, FRD] (planar: the heave loop is the depth PID)."""
+        self.v_err = v_err
+        """Velocity error v - v_d (..., n, dims) [m/s, FRD]."""
+        self.rho_v = rho_v
+        """Velocity funnel widths (..., n, dims) [m/s]."""
+        self.tau = tau
+        """Command (..., n, 4) [N, N m]."""
+        self.limits = limits
+        """Per-axis command limits (4,) [N, N m]."""
+        self.rel_ok = rel_ok
+
+    @property
+    def edge_inside(self) -> np.ndarray:
+        """(..., H) bool: the measured error is strictly inside its funnel (and was measured)."""
+        inside = inside_distance_funnel(self.e, self.rho_lo, self.rho_hi)
+        return inside if self.rel_ok is None else inside & self.rel_ok
+
+    @property
+    def velocity_inside(self) -> np.ndarray:
+        """(..., n, dims) bool."""
+        return np.abs(self.v_err) < self.rho_v
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """(..., n, 4) bool: the command is at its limit on that axis."""
+        return np.abs(self.tau) >= self.limits * (1.0 - 1e-12)
+
+
+class FormationController:
+    """The paper's decentralized controller for a set of vehicles (one, on a vehicle; all, in a study).
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+    owner : (H,) int
+        Local index (0..n-1) of the vehicle owning each half-edge.
+    d_star : (H,) float
+        Desired distance of each half-edge's edge [m].
+    leader : (n,) bool
+        Which of the served vehicles is the leader.
+    reference : callable t -> (p_d, v_d), or None
+        The leader's reference position [m, NED] and velocity [m/s] (shape (3,)),
+        required if a leader is served; see :func:`reference_from`.
+    batch_shape : tuple
+        Leading batch axes (independent runs) of every measurement.
+    """
+
+    def __init__(self, spec: ControllerSpec, owner: np.ndarray, d_star: np.ndarray, leader: np.ndarray,
+                 reference: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None,
+                 batch_shape: tuple[int, ...] = ()) -> None:
+        self.spec = spec
+        self.owner = np.asarray(owner, dtype=np.intp)
+        self.leader = np.asarray(leader, dtype=bool)
+        self.n = len(self.leader)
+        if self.owner.size and (self.owner.min() < 0 or self.owner.max() >= self.n):
+            raise ConfigError(f"half-edge owners must be in 0..{self.n - 1}, got {self.owner.tolist()}")
+        self.funnel = spec.funnel.for_distances(d_star)
+        if self.leader.any() and reference is None:
+            raise ConfigError("trajectory: the leader needs a reference trajectory")
+        self.reference = reference
+        self.S = segment_matrix(self.owner, self.n)
+        self.batch_shape = tuple(batch_shape)
+        d = spec.dims
+        self._dims = d
+        lim = spec.limits
+        self._limits = np.array([*lim.max_force, lim.max_torque], dtype=float)
+        self._rho_v_inf = np.asarray(spec.velocity_funnel.rho_inf[:d], dtype=float)
+        self._vmax = np.full(self.batch_shape + (self.n, d), lim.max_speed)
+        self._vmin = -self._vmax
+        self._leader_idx = np.flatnonzero(self.leader)
+        if self._leader_idx.size > 1:
+            raise ConfigError(f"leader: exactly one vehicle leads, got {self._leader_idx.tolist()}")
+        # A slice keeps the leader's rows views (no fancy-index copies in the hot path).
+        self._li = slice(int(self._leader_idx[0]), int(self._leader_idx[0]) + 1) if self._leader_idx.size else None
+        self._followers = ~self.leader[:, None]
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the velocity funnels' initial widths and the integrators (e.g. after a restart)."""
+        shape = self.batch_shape + (self.n,)
+        self.rho_v0: np.ndarray | None = None
+        self._rho_v_span: np.ndarray | None = None
+        self.t_v0 = 0.0
+        self.depth_integral = np.zeros(shape)
+        self.velocity_integral = np.zeros(shape + (self._dims,))
+        """Followers' learned drift velocity [m/s, compass axes: north, east (, down)]."""
+        self.last_t: float | None = None
+
+    def velocity_funnel(self, t: float) -> np.ndarray:
+        """rho_v(t) (..., n, dims) [m/s]; requires a first step."""
+        decay = math.exp(-self.spec.velocity_funnel.decay_rate * max(t - self.t_v0, 0.0))
+        return self._rho_v_span * decay + self._rho_v_inf
+
+    def step(self, t: float, m: Measurements) -> tuple[np.ndarray, Status]:
+        """Body forces and yaw torque (..., n, 4) [N, N m] for mission time ``t`` [s], and the status."""
+        spec = self.spec
+        gains = spec.gains
+        d = self._dims
+        dt = 0.0 if self.last_t is None else max(t - self.last_t, 0.0)
+        self.last_t = t
+        rho_lo, rho_hi = self.funnel.bounds(t)
+        v_d, e = formation_velocity(m.rel[..., :d], m.rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
+        c, s = np.cos(m.heading), np.sin(m.heading)
+        # Terms the vehicle holds in compass axes (north, east; from its own heading only), rotated
+        # into its body frame at once: the followers' learned drift velocity and the leader's tracking.
+        compass = None
+        if gains.k_I > 0.0:
+            # Followers learn the formation's drift velocity (the leader has p_d_dot); see README, "Gains".
+            # Kept in compass axes so it does not turn with the vehicle when it yaws.
+            integ = rotate(v_d, c, s)
+            integ *= (gains.k_I * dt) * self._followers
+            integ += self.velocity_integral
+            np.fmax(integ, self._vmin, out=integ)
+            self.velocity_integral = compass = np.fmin(integ, self._vmax, out=integ).copy()
+        li = self._li
+        if li is not None:
+            p_d, v_ref = self.reference(t)
+            if compass is None:
+                compass = np.zeros(v_d.shape)
+            compass[..., li, :] = leader_velocity(m.position[..., li, :d], p_d[:d], v_ref[:d], gains.k_P)
+        if compass is not None:
+            v_d += rotate(compass, c, s, inverse=True)
+        v_d = limit_norm(v_d, spec.limits.max_speed)
+        nu = m.nu
+        v_err = nu[..., :d] - v_d
+        if self.rho_v0 is None:
+            # Paper, step 4: initial velocity errors strictly inside the funnels.
+            vf = spec.velocity_funnel
+            self.rho_v0 = np.fmax(vf.initial_min, vf.initial_margin * np.abs(v_err))
+            self._rho_v_span = self.rho_v0 - self._rho_v_inf
+            self.t_v0 = t
+        rho_v = self.velocity_funnel(t)
+        tau = np.empty(nu.shape)
+        tau[..., :d] = velocity_force(v_err, rho_v, gains.k_V)
+        if d == 2:
+            tau[..., 2], self.depth_integral = depth_pid(m.depth, nu[..., 2], self.depth_integral, dt, spec.depth)
+        tau[..., 3] = yaw_torque(v_d, nu[..., 3], spec.yaw)
+        saturate(tau, self._limits)
+        return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, m.rel_ok)
+
+
+def reference_from(trajectory: Trajectory) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:
+    """The leader's reference callable for a :class:`Trajectory` (position and velocity at t)."""
+    def reference(t: float) -> tuple[np.ndarray, np.ndarray]:
+        p, v, _ = trajectory.sample(t)
+        return p, v
+    return reference

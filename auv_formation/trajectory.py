@@ -1,0 +1,317 @@
+"""Leader reference trajectories p_d(t) with bounded derivatives (NED world frame).
+
+The theory needs a smooth reference: every trajectory here is C2 (continuous
+acceleration). Each starts at rest at ``origin``, holds until ``start_time_s``,
+ramps its speed up with a quintic smoothstep, and (for the finite compass box)
+ramps down at the end of the path and holds its last point.
+
+* :class:`CompassBox` - the divers' "compass box search": legs n, n, 2n, 2n,
+  3n, 3n, ... with every 90 degree turn the same way; each corner is rounded
+  by a turn whose heading follows a quintic smoothstep (curvature and
+  acceleration continuous).
+* :class:`StraightLine` and :class:`Circle`.
+
+``sample(t)`` is vectorised: ``t`` of shape (K,) gives ``p, v, a`` of shape
+(K, 3) [m, m/s, m/s^2]; a scalar ``t`` gives shape (3,).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv_formation.errors import ConfigError
+
+# 16-point Gauss-Legendre rule on [0, 1] for the position integral inside turns.
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+_GL_X = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+def smoothstep5(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quintic smoothstep S(s) = 10s^3 - 15s^4 + 6s^5 on [0, 1] and its first two derivatives."""
+    s = np.clip(s, 0.0, 1.0)
+    s2 = s * s
+    return (s2 * s * (10.0 - 15.0 * s + 6.0 * s2),
+            30.0 * s2 * (1.0 - s) ** 2,
+            60.0 * s * (1.0 - s) * (1.0 - 2.0 * s))
+
+
+def _smoothstep5_integral(s: np.ndarray) -> np.ndarray:
+    """Integral of S from 0 to s (for s in [0, 1]); S integrates to 1/2 over [0, 1]."""
+    s = np.clip(s, 0.0, 1.0)
+    return s ** 4 * (2.5 - 3.0 * s + s * s)
+
+
+class Trajectory:
+    """Base class: a C2 reference with a smooth speed ramp, sampled by arc length."""
+
+    speed: float
+    start_time: float
+    ramp_time: float
+    depth: float
+
+    def duration(self) -> float:
+        """Time [s] at which the reference reaches its last point and stops (inf if never).
+
+        The two half-ramps together take ``ramp_time`` longer than cruising would.
+        """
+        L = self.length()
+        return math.inf if math.isinf(L) else self.start_time + L / self.speed + self.ramp_time
+
+    def sample(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(p_d, v_d, a_d) at time(s) ``t`` [s]: NED position [m], velocity [m/s], acceleration [m/s^2]."""
+        scalar = np.ndim(t) == 0
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        s, sd, sdd = self._arclength(t)
+        p2, tan, curv = self._path(s)
+        p = np.zeros((t.size, 3))
+        v = np.zeros((t.size, 3))
+        a = np.zeros((t.size, 3))
+        p[:, :2] = p2
+        p[:, 2] = self.depth
+        v[:, :2] = tan * sd[:, None]
+        normal = np.stack([-tan[:, 1], tan[:, 0]], axis=-1)
+        a[:, :2] = tan * sdd[:, None] + normal * (curv * sd * sd)[:, None]
+        if scalar:
+            return p[0], v[0], a[0]
+        return p, v, a
+
+    # Arc length s(t) for speed profile: 0 before start, smooth ramp to cruise,
+    # cruise, smooth ramp down to the path's total length.
+    def _arclength(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        V, T0, Tr = self.speed, self.start_time, self.ramp_time
+        L = self.length()
+        tau = t - T0
+        s = np.zeros_like(t)
+        sd = np.zeros_like(t)
+        sdd = np.zeros_like(t)
+        up = (tau > 0) & (tau < Tr)
+        S, S1, _ = smoothstep5(tau[up] / Tr)
+        s[up] = V * Tr * _smoothstep5_integral(tau[up] / Tr)
+        sd[up] = V * S
+        sdd[up] = V * S1 / Tr
+        ramp_len = 0.5 * V * Tr
+        if math.isinf(L):
+            cruise = tau >= Tr
+            s[cruise] = ramp_len + V * (tau[cruise] - Tr)
+            sd[cruise] = V
+            return s, sd, sdd
+        cruise_len = max(L - 2.0 * ramp_len, 0.0)
+        t_down = Tr + cruise_len / V
+        cruise = (tau >= Tr) & (tau < t_down)
+        s[cruise] = ramp_len + V * (tau[cruise] - Tr)
+        sd[cruise] = V
+        down = (tau >= t_down) & (tau < t_down + Tr)
+        q = (tau[down] - t_down) / Tr
+        S, S1, _ = smoothstep5(1.0 - q)
+        # Decelerating ramp: mirror image of the accelerating one.
+        s[down] = L - V * Tr * _smoothstep5_integral(1.0 - q)
+        sd[down] = V * S
+        sdd[down] = -V * S1 / Tr
+        s[tau >= t_down + Tr] = L
+        return s, sd, sdd
+
+    def length(self) -> float:
+        return math.inf
+
+    def _path(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(point (K, 2), unit tangent (K, 2), signed curvature (K,)) at arc length s."""
+        raise NotImplementedError
+
+
+def _check_positive(name: str, value: float) -> float:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+        raise ConfigError(f"trajectory.{name}: must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+def _check_nonneg(name: str, value: float) -> float:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value < 0:
+        raise ConfigError(f"trajectory.{name}: must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class _Common(Trajectory):
+    speed: float = 0.5
+    """Cruise speed [m/s] (paper: 0.5 m/s)."""
+    start_time: float = 5.0
+    """Time the leader starts moving [s]."""
+    ramp_time: float = 4.0
+    """Duration of the smooth speed ramp-up (and ramp-down) [s]."""
+    origin: tuple[float, float] = (0.0, 0.0)
+    """Start point, north and east [m, NED]."""
+    heading: float = 0.0
+    """Direction of the first leg [rad, from north towards east]."""
+    depth: float = 10.0
+    """Depth of the reference [m, NED z]."""
+
+    def __post_init__(self) -> None:
+        _check_positive("speed_mps", self.speed)
+        _check_nonneg("start_time_s", self.start_time)
+        _check_positive("ramp_time_s", self.ramp_time)
+        if len(self.origin) != 2 or not all(math.isfinite(float(v)) for v in self.origin):
+            raise ConfigError(f"trajectory.origin_m: need [north, east] in metres, got {self.origin!r}")
+        for name, value in (("heading_deg", self.heading), ("depth_m", self.depth)):
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ConfigError(f"trajectory.{name}: must be a finite number, got {value!r}")
+        L = self.length()
+        if L < self.speed * self.ramp_time:
+            raise ConfigError(
+                f"trajectory: the path is {L:.3g} m long, shorter than its speed ramps need "
+                f"(speed_mps * ramp_time_s = {self.speed * self.ramp_time:.3g} m); lengthen it or shorten the ramp"
+            )
+
+
+@dataclass(frozen=True)
+class StraightLine(_Common):
+    """A straight line from ``origin`` along ``heading``; ``path_length`` inf means forever."""
+
+    path_length: float = math.inf
+    """Length of the line [m]."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.path_length, (int, float)) and self.path_length > 0):
+            raise ConfigError(f"trajectory.length_m: must be a number > 0, got {self.path_length!r}")
+        super().__post_init__()
+
+    def length(self) -> float:
+        return float(self.path_length)
+
+    def _path(self, s):
+        d = np.array([math.cos(self.heading), math.sin(self.heading)])
+        p = np.asarray(self.origin, dtype=float) + s[:, None] * d
+        return p, np.broadcast_to(d, p.shape), np.zeros_like(s)
+
+
+@dataclass(frozen=True)
+class Circle(_Common):
+    """A circle of ``radius`` starting at ``origin`` tangent to ``heading``, flown forever.
+
+    ``clockwise`` is seen from above; in NED a clockwise turn increases psi.
+    """
+
+    radius: float = 5.0
+    """Radius [m]."""
+    clockwise: bool = True
+
+    def __post_init__(self) -> None:
+        _check_positive("radius_m", self.radius)
+        super().__post_init__()
+
+    def _path(self, s):
+        sign = 1.0 if self.clockwise else -1.0
+        th = self.heading + sign * s / self.radius
+        tan = np.stack([np.cos(th), np.sin(th)], axis=-1)
+        normal0 = sign * np.array([-math.sin(self.heading), math.cos(self.heading)])
+        centre = np.asarray(self.origin, dtype=float) + self.radius * normal0
+        p = centre - sign * self.radius * np.stack([-tan[:, 1], tan[:, 0]], axis=-1)
+        return p, tan, np.full_like(s, sign / self.radius)
+
+
+@dataclass(frozen=True)
+class CompassBox(_Common):
+    """Compass-box search: legs n, n, 2n, 2n, 3n, 3n, ... with all turns the same way.
+
+    Each corner is replaced by a smooth 90-degree turn that starts
+    ``corner_cut`` metres before the corner and ends ``corner_cut`` metres after
+    it; its heading follows a quintic smoothstep in arc length, so curvature
+    rises from zero and falls back to zero (C2 path).
+    """
+
+    leg: float = 3.0
+    """Leg unit n [m] (paper: 3 m)."""
+    legs: int = 8
+    """Number of legs flown."""
+    corner_cut: float = 1.0
+    """Distance from each sharp corner at which the rounded turn starts and ends [m]."""
+    clockwise: bool = True
+    """Turn direction seen from above."""
+
+    def __post_init__(self) -> None:
+        _check_positive("leg_m", self.leg)
+        if not isinstance(self.legs, int) or isinstance(self.legs, bool) or self.legs < 1:
+            raise ConfigError(f"trajectory.legs: must be an integer >= 1, got {self.legs!r}")
+        _check_positive("corner_cut_m", self.corner_cut)
+        if self.legs > 1 and 2.0 * self.corner_cut > self.leg:
+            raise ConfigError(
+                f"trajectory.corner_cut_m = {self.corner_cut}: a corner takes corner_cut metres from each "
+                f"adjacent leg, so it must be at most half the shortest leg ({self.leg / 2:g} m); lower it"
+            )
+        lengths = [self.leg * (k // 2 + 1) for k in range(self.legs)]
+        # A quarter turn with heading theta(q) = (pi/2) S(q), q in [0, 1], moves
+        # s_turn * along parallel to the entry direction and s_turn * across
+        # normal to it; the entry displacement must equal the corner cut.
+        S, _, _ = smoothstep5(_GL_X)
+        along = float(np.sum(_GL_W * np.cos(0.5 * math.pi * S)))
+        across = float(np.sum(_GL_W * np.sin(0.5 * math.pi * S)))
+        s_turn = self.corner_cut / along
+        sign = 1.0 if self.clockwise else -1.0
+        segs = []  # (kind, s0, start point, start heading)
+        s = 0.0
+        point = np.asarray(self.origin, dtype=float)
+        th = float(self.heading)
+        for k, Lk in enumerate(lengths):
+            cut_in = self.corner_cut if k > 0 else 0.0
+            cut_out = self.corner_cut if k < self.legs - 1 else 0.0
+            straight = Lk - cut_in - cut_out
+            if straight > 0:
+                segs.append(("line", s, point.copy(), th))
+                point = point + straight * np.array([math.cos(th), math.sin(th)])
+                s += straight
+            if k < self.legs - 1:
+                segs.append(("turn", s, point.copy(), th))
+                d_in = np.array([math.cos(th), math.sin(th)])
+                d_n = sign * np.array([-math.sin(th), math.cos(th)])
+                point = point + s_turn * (along * d_in + across * d_n)
+                th += sign * 0.5 * math.pi
+                s += s_turn
+        object.__setattr__(self, "_segs", tuple(segs))
+        object.__setattr__(self, "_s_turn", s_turn)
+        object.__setattr__(self, "_sign", sign)
+        object.__setattr__(self, "_length", s)
+        object.__setattr__(self, "_starts", np.array([g[1] for g in segs]))
+        super().__post_init__()
+
+    def length(self) -> float:
+        return self._length
+
+    def corners(self) -> np.ndarray:
+        """The sharp corners of the unrounded pattern, shape (legs + 1, 2) [m, NED], start and end included."""
+        pts = [np.asarray(self.origin, dtype=float)]
+        th = float(self.heading)
+        for k in range(self.legs):
+            Lk = self.leg * (k // 2 + 1)
+            pts.append(pts[-1] + Lk * np.array([math.cos(th), math.sin(th)]))
+            th += self._sign * 0.5 * math.pi
+        return np.array(pts)
+
+    def _path(self, s):
+        s = np.clip(s, 0.0, self._length)
+        idx = np.clip(np.searchsorted(self._starts, s, side="right") - 1, 0, len(self._segs) - 1)
+        p = np.empty((s.size, 2))
+        tan = np.empty((s.size, 2))
+        curv = np.zeros(s.size)
+        for k in np.unique(idx):
+            kind, s0, p0, th0 = self._segs[k]
+            sel = idx == k
+            ds = s[sel] - s0
+            if kind == "line":
+                d = np.array([math.cos(th0), math.sin(th0)])
+                p[sel] = p0 + ds[:, None] * d
+                tan[sel] = d
+                continue
+            q = ds / self._s_turn
+            S, S1, _ = smoothstep5(q)
+            th = th0 + self._sign * 0.5 * math.pi * S
+            tan[sel] = np.stack([np.cos(th), np.sin(th)], axis=-1)
+            curv[sel] = self._sign * 0.5 * math.pi * S1 / self._s_turn
+            # Position: integrate the tangent from the turn's start (Gauss-Legendre, 16 nodes).
+            Sq, _, _ = smoothstep5(q[:, None] * _GL_X[None, :])
+            thq = th0 + self._sign * 0.5 * math.pi * Sq
+            w = _GL_W[None, :] * ds[:, None]
+            p[sel] = p0 + np.stack([np.sum(w * np.cos(thq), axis=1), np.sum(w * np.sin(thq), axis=1)], axis=-1)
+        return p, tan, curv

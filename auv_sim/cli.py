@@ -1,0 +1,76 @@
+"""Shared command-line plumbing: one-line errors, exit codes, JSON output."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Callable
+
+from auv_formation.errors import BagError, ConfigError, FormationError
+
+#: Exit codes used by every command.
+EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def run_main(body: Callable[[], int]) -> int:
+    """Run a command body; user errors become one line on stderr and exit code 2, never a traceback."""
+    try:
+        return body()
+    except (ConfigError, BagError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except FormationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_SPEC_FAILED
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def _clean(o):
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    return o
+
+
+def write_json(obj: dict, path: str | Path) -> Path:
+    """Write strict JSON (non-finite floats become null)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_clean(obj), indent=2) + "\n")
+    return path
+
+
+def json_line(obj: dict) -> str:
+    return json.dumps(_clean(obj), separators=(",", ":"))
+
+
+def parse_sets(items: list[str] | None) -> dict:
+    """``--set a.b.c=VALUE`` overrides as a nested dict (VALUE parsed as YAML: numbers, lists, true/false)."""
+    import yaml
+
+    out: dict = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. controller.gains.k_E=0.05")
+        key, _, raw = item.partition("=")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item!r}: value {raw!r} is not valid YAML") from None
+        node = out
+        parts = key.strip().split(".")
+        if not all(parts):
+            raise ConfigError(f"--set {item!r}: empty key part in {key!r}")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {item!r}: {part!r} is set twice, once as a value")
+        node[parts[-1]] = value
+    return out

@@ -1,0 +1,169 @@
+"""Mission metrics, computed the same way for the in-process study, the ROS bringup and a bag report.
+
+Everything is measured against ground truth: true positions of every
+vehicle, the funnel bounds each edge had at each sample, the leader's
+reference and the commanded wrenches. The inputs are plain arrays so the
+three producers (study log, live ROS run, bag) share one implementation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+
+@dataclass
+class RunRecord:
+    """Time series of one run, sampled at the control steps.
+
+    Shapes: K samples, n vehicles, m edges; positions in NED [m].
+    """
+
+    t: np.ndarray
+    """(K,) mission time [s]."""
+    position: np.ndarray
+    """(K, n, 3) true positions [m, NED]."""
+    velocity: np.ndarray
+    """(K, n, 3) true velocities over ground [m/s, NED world frame]."""
+    heading: np.ndarray
+    """(K, n) true heading [rad]."""
+    tau: np.ndarray
+    """(K, n, 4) commanded body wrench [N, N, N, N m]."""
+    edges: tuple[tuple[int, int], ...]
+    d_star: np.ndarray
+    """(m,) desired distances [m]."""
+    rho_lo: np.ndarray
+    """(K, m) lower funnel widths [m]."""
+    rho_hi: np.ndarray
+    """(K, m) upper funnel widths [m]."""
+    p_ref: np.ndarray
+    """(K, 3) leader reference position [m, NED]."""
+    v_ref: np.ndarray
+    """(K, 3) leader reference velocity [m/s, NED]."""
+    leader: int
+    dims: int
+    v_err: np.ndarray | None = None
+    """(K, n, dims) velocity errors seen by the controllers [m/s], if known."""
+    rho_v: np.ndarray | None = None
+    """(K, n, dims) velocity funnel widths [m/s], if known."""
+    current: np.ndarray | None = None
+    """(K, 2) water velocity north, east [m/s], if known."""
+
+    @property
+    def n(self) -> int:
+        return self.position.shape[1]
+
+    def edge_distances(self) -> np.ndarray:
+        """(K, m) true edge lengths [m] in the formation's dimensions."""
+        E = np.asarray(self.edges, dtype=np.intp).reshape(-1, 2)
+        p = self.position[..., :self.dims]
+        return np.linalg.norm(p[:, E[:, 0]] - p[:, E[:, 1]], axis=-1)
+
+    def edge_errors(self) -> np.ndarray:
+        """(K, m) true distance errors e_ij = ||p_i - p_j|| - d*_ij [m]."""
+        return self.edge_distances() - self.d_star
+
+
+def breaches(rec: RunRecord) -> list[dict]:
+    """Every interval during which an edge's true error left its funnel: edge, start, end, worst error."""
+    e = rec.edge_errors()
+    outside = ~((e > -rec.rho_lo) & (e < rec.rho_hi))
+    out = []
+    for k, (i, j) in enumerate(rec.edges):
+        col = outside[:, k]
+        if not col.any():
+            continue
+        edges_ = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(np.int8), [0]])))
+        for a, b in zip(edges_[0::2], edges_[1::2]):
+            seg = e[a:b, k]
+            worst = seg[np.argmax(np.abs(seg))]
+            out.append({"edge": [int(i), int(j)], "start_s": float(rec.t[a]), "end_s": float(rec.t[b - 1]),
+                        "worst_error_m": float(worst)})
+    out.sort(key=lambda d: d["start_s"])
+    return out
+
+
+def compute_metrics(rec: RunRecord, settle_time: float, wall_time: float | None = None,
+                    safety_distance: float | None = None, sensing_range: float | None = None,
+                    steady_state_error: float | None = None) -> dict:
+    """The metrics of ``metrics.json`` (see README, "Metrics"); all floats are plain Python floats."""
+    e = rec.edge_errors()
+    dist = e + rec.d_star
+    inside = (e > -rec.rho_lo) & (e < rec.rho_hi)
+    settled = rec.t >= settle_time
+    p = rec.position[..., :rec.dims]
+    pair_min = math.inf
+    closest = None
+    for i, j in combinations(range(rec.n), 2):
+        d = float(np.linalg.norm(p[:, i] - p[:, j], axis=-1).min())
+        if d < pair_min:
+            pair_min, closest = d, [i, j]
+    lead_err = np.linalg.norm(p[:, rec.leader] - rec.p_ref[:, :rec.dims], axis=-1)
+    sim_time = float(rec.t[-1] - rec.t[0]) if len(rec.t) > 1 else 0.0
+    forces = rec.tau[..., :3]
+    m: dict = {
+        "funnel_violations": int((~inside).any(axis=1).sum()),
+        "max_abs_edge_error_after_settle_m": float(np.abs(e[settled]).max()) if settled.any() else math.nan,
+        "min_edge_distance_m": float(dist.min()),
+        "max_edge_distance_m": float(dist.max()),
+        "min_pair_distance_m": pair_min,
+        "closest_pair": closest,
+        "leader_tracking_rms_m": float(np.sqrt(np.mean(lead_err[settled] ** 2))) if settled.any() else math.nan,
+        "leader_tracking_max_after_settle_m": float(lead_err[settled].max()) if settled.any() else math.nan,
+        "max_thrust_n": float(np.abs(forces).max()),
+        "max_torque_nm": float(np.abs(rec.tau[..., 3]).max()),
+        "forces_finite": bool(np.isfinite(rec.tau).all()),
+        "samples": int(len(rec.t)),
+        "settle_time_s": float(settle_time),
+        "sim_time_s": sim_time,
+    }
+    if rec.v_err is not None and rec.rho_v is not None:
+        m["velocity_funnel_violations"] = int((np.abs(rec.v_err) >= rec.rho_v).any(axis=(1, 2)).sum())
+        m["max_velocity_error_ratio"] = float((np.abs(rec.v_err) / rec.rho_v).max())
+    br = breaches(rec)
+    m["first_violation_s"] = br[0]["start_s"] if br else None
+    m["breaches"] = br[:50]
+    m["breach_count"] = len(br)
+    if wall_time is not None:
+        m["wall_time_s"] = float(wall_time)
+        m["realtime_factor"] = sim_time / wall_time if wall_time > 0 else math.inf
+    m["spec"] = check_spec(m, safety_distance, sensing_range, steady_state_error)
+    return m
+
+
+def check_spec(m: dict, safety_distance: float | None, sensing_range: float | None,
+               steady_state_error: float | None) -> dict:
+    """The paper's claims, each as pass/fail with the measured value."""
+    checks = {"funnel_violations == 0": m["funnel_violations"] == 0, "forces finite": m["forces_finite"]}
+    if steady_state_error is not None:
+        checks[f"max |e| after settle < {steady_state_error:g} m"] = m["max_abs_edge_error_after_settle_m"] < steady_state_error
+    if safety_distance is not None:
+        checks[f"min pair distance > {safety_distance:g} m"] = m["min_pair_distance_m"] > safety_distance
+    if sensing_range is not None:
+        checks[f"max edge distance < {sensing_range:g} m"] = m["max_edge_distance_m"] < sensing_range
+    return {"passed": all(checks.values()), "checks": checks}
+
+
+def summary(m: dict) -> str:
+    """A few lines for the terminal."""
+    spec = m["spec"]
+    lines = [
+        f"funnel violations            {m['funnel_violations']}",
+        f"max |e| after {m['settle_time_s']:g} s          {m['max_abs_edge_error_after_settle_m']:.4f} m",
+        f"edge distance range          {m['min_edge_distance_m']:.3f} .. {m['max_edge_distance_m']:.3f} m",
+        f"min pair distance            {m['min_pair_distance_m']:.3f} m (vehicles {m['closest_pair']})",
+        f"leader tracking rms          {m['leader_tracking_rms_m']:.3f} m",
+        f"max thrust / torque          {m['max_thrust_n']:.1f} N / {m['max_torque_nm']:.2f} N m",
+    ]
+    if "velocity_funnel_violations" in m:
+        lines.append(f"velocity funnel violations   {m['velocity_funnel_violations']}")
+    if "realtime_factor" in m:
+        lines.append(f"sim / wall time              {m['sim_time_s']:.1f} s / {m['wall_time_s']:.2f} s "
+                     f"= {m['realtime_factor']:.0f}x real time")
+    for name, ok in spec["checks"].items():
+        lines.append(f"  [{'pass' if ok else 'FAIL'}] {name}")
+    lines.append("specification: " + ("PASSED" if spec["passed"] else "FAILED"))
+    return "\n".join(lines)

@@ -1,0 +1,327 @@
+"""A simulation scenario: the fleet, its formation, controller, leader reference, water and plant.
+
+Loaded from a YAML file such as ``config/seabed_scan.yaml`` and validated
+once, before anything runs; every problem is a :class:`ConfigError` naming
+the field, the value, the rule and a fix.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from auv_formation.config import Section, load_yaml
+from auv_formation.control import (ControllerSpec, DepthSpec, FunnelSpec, Gains, Limits, VelocityFunnelSpec,
+                                   YawSpec)
+from auv_formation.errors import ConfigError
+from auv_formation.formation import Formation, explicit, square
+from auv_formation.performance import check_funnel_spec
+from auv_formation.trajectory import Circle, CompassBox, StraightLine, Trajectory
+from auv_sim.current import CurrentSpec
+from auv_sim.model import LBV150Params
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_CONFIG = REPO / "config" / "seabed_scan.yaml"
+
+
+@dataclass(frozen=True)
+class InitialSpec:
+    """How the fleet starts: near the formation, at rest."""
+
+    depth: float = 10.0
+    """Start depth [m]."""
+    position_jitter: float = 0.1
+    """Each follower starts uniformly within this radius of its formation slot [m]."""
+    depth_jitter: float = 0.1
+    """Start depth spread [m]."""
+    heading: float = 0.0
+    """Mean start heading [rad]."""
+    heading_jitter: float = math.radians(20.0)
+    """Start heading spread [rad]."""
+    positions: np.ndarray | None = None
+    """Explicit start positions (n, 3) [m, NED], overriding the jitter."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one run needs; ``initial_state(seed)`` draws the start."""
+
+    name: str
+    seed: int
+    duration: float
+    """Simulated time [s]."""
+    settle_time: float
+    """Time after which the steady-state specification is checked [s] (paper: 25 s)."""
+    physics_rate: float
+    """RK4 rate [Hz]; a multiple of the control rate."""
+    formation: Formation
+    controller: ControllerSpec
+    trajectory: Trajectory
+    current: CurrentSpec
+    plant: LBV150Params
+    initial: InitialSpec
+    source: str = "<built-in>"
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.formation.n
+
+    @property
+    def leader(self) -> int:
+        return self.formation.leader
+
+    @property
+    def control_period(self) -> float:
+        return 1.0 / self.controller.rate_hz
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return int(round(self.physics_rate / self.controller.rate_hz))
+
+    def initial_state(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Start state (8, n): followers jittered around their slots, everyone at rest."""
+        rng = np.random.default_rng(self.seed) if rng is None else rng
+        n, ini = self.n, self.initial
+        x = np.zeros((8, n))
+        if ini.positions is not None:
+            x[0:3] = ini.positions.T
+        else:
+            p0, _, _ = self.trajectory.sample(0.0)
+            q = self.formation.q
+            slots = q[:, :2] - q[self.leader, :2] + p0[:2]
+            r = ini.position_jitter * np.sqrt(rng.uniform(0, 1, n))
+            a = rng.uniform(0, 2 * math.pi, n)
+            r[self.leader] = 0.0
+            x[0] = slots[:, 0] + r * np.cos(a)
+            x[1] = slots[:, 1] + r * np.sin(a)
+            x[2] = ini.depth + rng.uniform(-ini.depth_jitter, ini.depth_jitter, n)
+        x[3] = ini.heading + rng.uniform(-ini.heading_jitter, ini.heading_jitter, n)
+        return x
+
+    def check_initial(self, x0: np.ndarray) -> None:
+        """Raise unless the start framework is rigid and every edge is inside its initial funnel."""
+        from auv_formation.graph import require_minimally_rigid
+
+        d = self.controller.dims
+        p = x0[0:d].T
+        require_minimally_rigid(self.formation.graph, d, p, what="initial configuration")
+        dist = self.formation.graph.distances(p)
+        f = self.controller.funnel
+        for k, (i, j) in enumerate(self.formation.graph.edges):
+            if not f.safety_distance < dist[k] < f.sensing_range:
+                raise ConfigError(
+                    f"initial configuration: edge ({i}, {j}) starts {dist[k]:.3f} m apart, outside its initial "
+                    f"funnel ({f.safety_distance} m, {f.sensing_range} m) = (safety distance, sensing range); "
+                    f"start the vehicles nearer their formation slots (initial.position_jitter_m) or fix initial.positions_m"
+                )
+
+
+# ----------------------------------------------------------------------------- loading
+def load_scenario(path: str | Path | None = None, overrides: dict | None = None) -> Scenario:
+    """Read and validate a scenario file (default ``config/seabed_scan.yaml``)."""
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    data = load_yaml(path)
+    if overrides:
+        data = _merge(data, overrides)
+    return scenario_from_dict(data, source=str(path))
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out.get(k) or {}, v) if isinstance(v, dict) and isinstance(out.get(k), (dict, type(None))) else v
+    return out
+
+
+def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    top = Section(data, "")
+    name = top.string("name", "scenario")
+    seed = top.integer("seed", 0, low=0)
+    duration = top.number("duration_s", unit="s", low=0, low_open=True)
+    settle = top.number("settle_time_s", 25.0, unit="s", low=0)
+    controller = controller_from_section(top.section("controller"))
+    physics_rate = top.number("physics_rate_hz", controller.rate_hz, unit="Hz", low=0, low_open=True)
+    ratio = physics_rate / controller.rate_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ConfigError(
+            f"physics_rate_hz = {physics_rate:g}: must be a whole multiple of controller.rate_hz = "
+            f"{controller.rate_hz:g} (the plant holds each command for whole physics steps)"
+        )
+    formation = formation_from_section(top.section("fleet"), controller.dims)
+    trajectory = trajectory_from_section(top.section("trajectory"))
+    current = current_from_section(top.section("current"))
+    plant = plant_from_section(top.section("plant"))
+    initial = initial_from_section(top.section("initial"), formation.n)
+    extra = {"sensors": top.raw("sensors", {}), "faults": top.raw("faults", [])}
+    top.close()
+    check_funnel_spec(formation.d_star(), controller.funnel.safety_distance, controller.funnel.sensing_range,
+                      controller.funnel.steady_state_error, controller.funnel.decay_rate, where="controller.funnel")
+    if controller.dims == 2 and abs(trajectory.depth - controller.depth.target) > 1e-9:
+        raise ConfigError(
+            f"trajectory.depth_m = {trajectory.depth:g} differs from controller.depth.target_m = "
+            f"{controller.depth.target:g}; in a planar formation every vehicle holds the PID depth: make them equal"
+        )
+    sc = Scenario(name=name, seed=seed, duration=duration, settle_time=settle, physics_rate=physics_rate,
+                  formation=formation, controller=controller, trajectory=trajectory, current=current,
+                  plant=plant, initial=initial, source=source, extra=extra)
+    sc.check_initial(sc.initial_state())
+    return sc
+
+
+def controller_from_section(s: Section) -> ControllerSpec:
+    dims = s.integer("dims", 2)
+    if dims not in (2, 3):
+        raise ConfigError(f"{s.field('dims')} = {dims}: must be 2 (planar, depth by PID) or 3")
+    rate = s.number("rate_hz", 50.0, unit="Hz", low=0, low_open=True, high=1000)
+    f = s.section("funnel")
+    funnel = FunnelSpec(
+        safety_distance=f.number("safety_distance_m", 0.4, unit="m", low=0, low_open=True),
+        sensing_range=f.number("sensing_range_m", 4.0, unit="m", low=0, low_open=True),
+        steady_state_error=f.number("steady_state_error_m", 0.1, unit="m"),
+        decay_rate=f.number("decay_rate_per_s", 0.2, unit="1/s"),
+    )
+    f.close()
+    g = s.section("gains")
+    gains = Gains(k_E=g.number("k_E", Gains.k_E, low=0, low_open=True),
+                  k_P=g.number("k_P", Gains.k_P, low=0, low_open=True),
+                  k_V=g.number("k_V", Gains.k_V, low=0, low_open=True),
+                  k_I=g.number("k_I", Gains.k_I, low=0))
+    g.close()
+    v = s.section("velocity_funnel")
+    vd = VelocityFunnelSpec()
+    vfun = VelocityFunnelSpec(
+        rho_inf=v.numbers("rho_inf_mps", list(vd.rho_inf), length=3, low=0, low_open=True, unit="m/s"),
+        decay_rate=v.number("decay_rate_per_s", vd.decay_rate, low=0, low_open=True, unit="1/s"),
+        initial_margin=v.number("initial_margin", vd.initial_margin),
+        initial_min=v.number("initial_min_mps", vd.initial_min, low=0, low_open=True, unit="m/s"),
+    )
+    v.close()
+    y = s.section("yaw")
+    yd = YawSpec()
+    yaw = YawSpec(k_psi=y.number("k_psi", yd.k_psi, low=0), k_r=y.number("k_r", yd.k_r, low=0),
+                  blend_speed=y.number("blend_speed_mps", yd.blend_speed, low=0, low_open=True, unit="m/s"))
+    y.close()
+    d = s.section("depth")
+    dd = DepthSpec()
+    depth = DepthSpec(target=d.number("target_m", dd.target, unit="m"), k_p=d.number("k_p", dd.k_p, low=0),
+                      k_i=d.number("k_i", dd.k_i, low=0), k_d=d.number("k_d", dd.k_d, low=0),
+                      integral_limit=d.number("integral_limit_n", dd.integral_limit, low=0, unit="N"))
+    d.close()
+    lim = s.section("limits")
+    ld = Limits()
+    limits = Limits(max_speed=lim.number("max_speed_mps", ld.max_speed, low=0, low_open=True, unit="m/s"),
+                    max_force=lim.numbers("max_force_n", list(ld.max_force), length=3, low=0, low_open=True, unit="N"),
+                    max_torque=lim.number("max_torque_nm", ld.max_torque, low=0, low_open=True, unit="N m"))
+    lim.close()
+    s.close()
+    return ControllerSpec(dims=dims, rate_hz=rate, funnel=funnel, gains=gains, velocity_funnel=vfun, yaw=yaw,
+                          depth=depth, limits=limits)
+
+
+def formation_from_section(s: Section, dims: int) -> Formation:
+    n = s.integer("vehicles", 5, low=2)
+    leader = s.integer("leader", 0, low=0)
+    if leader >= n:
+        raise ConfigError(f"{s.field('leader')} = {leader}: no such vehicle (vehicles are 0..{n - 1})")
+    f = s.section("formation")
+    kind = f.string("kind", "square", choices=("square", "explicit"))
+    edges_raw = s.raw("edges", None)
+    if edges_raw is not None and not isinstance(edges_raw, list):
+        raise ConfigError(f"{s.field('edges')}: must be a list of [i, j] pairs, got {edges_raw!r}")
+    if edges_raw is not None:
+        for k, e in enumerate(edges_raw):
+            if not isinstance(e, (list, tuple)) or len(e) != 2:
+                raise ConfigError(f"{s.field('edges')}[{k}]: an edge is a pair [i, j], got {e!r}")
+    edges = tuple(tuple(e) for e in edges_raw) if edges_raw is not None else None
+    if kind == "square":
+        side = f.number("side_m", 1.0, low=0, low_open=True, unit="m")
+        if n != 5:
+            raise ConfigError(f"{s.field('vehicles')} = {n}: the 'square' formation has 5 vehicles (leader at the centre)")
+        form = square(side, edges if edges is not None else square().graph.edges, dim=dims)
+    else:
+        pos = f.raw("positions_m")
+        if not isinstance(pos, list) or len(pos) != n:
+            raise ConfigError(f"{f.field('positions_m')}: need one [north, east] row per vehicle ({n} rows)")
+        if edges is None:
+            raise ConfigError(f"{s.field('edges')}: required with an explicit formation")
+        arr = np.array([[float(c) for c in row] for row in pos])[:, :dims]
+        form = explicit(arr, edges, leader)
+    f.close()
+    s.close()
+    if form.graph.n != n:
+        raise ConfigError(f"{s.field('vehicles')} = {n} but the formation has {form.graph.n} vehicles")
+    form = Formation(form.q, form.graph, leader)
+    return form.check(what="fleet.edges on the desired formation")
+
+
+def trajectory_from_section(s: Section) -> Trajectory:
+    kind = s.string("kind", "compass_box", choices=("compass_box", "line", "circle"))
+    common = dict(speed=s.number("speed_mps", 0.5, unit="m/s", low=0, low_open=True),
+                  start_time=s.number("start_time_s", 5.0, unit="s", low=0),
+                  ramp_time=s.number("ramp_time_s", 4.0, unit="s", low=0, low_open=True),
+                  origin=s.numbers("origin_m", [0.0, 0.0], length=2, unit="m"),
+                  heading=math.radians(s.number("heading_deg", 0.0, unit="deg")),
+                  depth=s.number("depth_m", 10.0, unit="m"))
+    if kind == "compass_box":
+        tr = CompassBox(leg=s.number("leg_m", 3.0, unit="m", low=0, low_open=True), legs=s.integer("legs", 8, low=1),
+                        corner_cut=s.number("corner_cut_m", 1.0, unit="m", low=0, low_open=True),
+                        clockwise=s.boolean("clockwise", True), **common)
+    elif kind == "line":
+        tr = StraightLine(path_length=s.number("length_m", 100.0, unit="m", low=0, low_open=True), **common)
+    else:
+        tr = Circle(radius=s.number("radius_m", 5.0, unit="m", low=0, low_open=True),
+                    clockwise=s.boolean("clockwise", True), **common)
+    s.close()
+    return tr
+
+
+def current_from_section(s: Section) -> CurrentSpec:
+    d = CurrentSpec()
+    period = s.numbers("period_s", [d.min_period, d.max_period], length=2, low=0, low_open=True, unit="s")
+    mean = s.optional("mean_direction_deg", s.number, unit="deg")
+    spec = CurrentSpec(min_speed=s.number("min_speed_mps", d.min_speed, low=0, unit="m/s"),
+                       max_speed=s.number("max_speed_mps", d.max_speed, low=0, unit="m/s"),
+                       mean_direction=None if mean is None else math.radians(mean),
+                       direction_swing=math.radians(s.number("direction_swing_deg", math.degrees(d.direction_swing),
+                                                             low=0, high=180, unit="deg")),
+                       min_period=min(period), max_period=max(period))
+    s.close()
+    return spec
+
+
+def plant_from_section(s: Section) -> LBV150Params:
+    """Overrides of Table 1 coefficients, by their Fossen names (e.g. ``X_u: -8.6``)."""
+    base = LBV150Params()
+    values = {}
+    for name in base.__dataclass_fields__:
+        if s.has(name):
+            values[name] = s.number(name)
+    s.close()
+    return replace(base, **values)
+
+
+def initial_from_section(s: Section, n: int) -> InitialSpec:
+    d = InitialSpec()
+    pos = s.raw("positions_m", None)
+    arr = None
+    if pos is not None:
+        try:
+            arr = np.array(pos, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != (n, 3) or not np.all(np.isfinite(arr)):
+            raise ConfigError(f"{s.field('positions_m')}: need {n} rows of [north, east, down] in metres")
+    spec = InitialSpec(depth=s.number("depth_m", d.depth, unit="m"),
+                       position_jitter=s.number("position_jitter_m", d.position_jitter, low=0, unit="m"),
+                       depth_jitter=s.number("depth_jitter_m", d.depth_jitter, low=0, unit="m"),
+                       heading=math.radians(s.number("heading_deg", math.degrees(d.heading), unit="deg")),
+                       heading_jitter=math.radians(s.number("heading_jitter_deg", math.degrees(d.heading_jitter),
+                                                            low=0, high=180, unit="deg")),
+                       positions=arr)
+    s.close()
+    return spec

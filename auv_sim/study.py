@@ -1,0 +1,70 @@
+"""The paper's simulation study (section 5), in-process through the numpy core (no ROS).
+
+    python -m auv_sim.study [--config F] [--out DIR] [--json] [--no-figures] [--set KEY=VALUE ...]
+
+Flies the scenario of ``config/seabed_scan.yaml`` (or ``--config``), writes
+``metrics.json`` and the paper's figures into ``--out`` (default
+``out/<scenario name>``), prints a summary and exits 0 when the paper's
+specification holds, 1 when it does not, 2 for a bad config.
+``--set controller.gains.k_I=0`` overrides any config field (repeatable).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_main, write_json
+from auv_sim.engine import Simulation
+from auv_sim.metrics import compute_metrics, summary
+from auv_sim.scenario import Scenario, load_scenario
+
+
+def run_study(sc: Scenario) -> tuple[dict, object]:
+    """Fly ``sc`` once; returns (metrics, RunRecord)."""
+    sim = Simulation(sc)
+    log = sim.run()
+    rec = log.record(sc)
+    f = sc.controller.funnel
+    m = compute_metrics(rec, sc.settle_time, wall_time=log.wall_time, safety_distance=f.safety_distance,
+                        sensing_range=f.sensing_range, steady_state_error=f.steady_state_error)
+    m.update(scenario=sc.name, config=sc.source, seed=sc.seed, vehicles=sc.n,
+             control_rate_hz=sc.controller.rate_hz, physics_rate_hz=sc.physics_rate)
+    return m, rec
+
+
+def main(args: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m auv_sim.study", description=__doc__.split("\n")[0])
+    parser.add_argument("--config", help="scenario YAML (default: config/seabed_scan.yaml)")
+    parser.add_argument("--out", help="output directory (default: out/<scenario name>)")
+    parser.add_argument("--json", action="store_true", help="print the metrics as JSON on the last line")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help="override a config field, e.g. --set controller.gains.k_E=0.05 (repeatable)")
+    ns = parser.parse_args(args)
+
+    def body() -> int:
+        sc = load_scenario(ns.config, parse_sets(ns.set))
+        out = Path(ns.out) if ns.out else Path("out") / sc.name
+        print(f"study {sc.name}: {sc.n} vehicles, {sc.duration:g} s at {sc.controller.rate_hz:g} Hz "
+              f"(physics {sc.physics_rate:g} Hz), config {sc.source}", file=sys.stderr)
+        m, rec = run_study(sc)
+        write_json(m, out / "metrics.json")
+        if not ns.no_figures:
+            t0 = time.perf_counter()
+            from auv_sim.figures import write_figures
+            write_figures(rec, out, title=f"{sc.name}: paths and formation snapshots")
+            print(f"figures written in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        print(summary(m))
+        print(f"wrote {out / 'metrics.json'}" + ("" if ns.no_figures else " and figures"))
+        if ns.json:
+            print(json_line(m))
+        return EXIT_OK if m["spec"]["passed"] else EXIT_SPEC_FAILED
+
+    return run_main(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,177 @@
+import math
+
+import numpy as np
+import pytest
+
+from auv_formation.control import (ControllerSpec, DepthSpec, FormationController, Gains, Limits, Measurements,
+                                   VelocityFunnelSpec, depth_pid, formation_velocity, rotate, segment_matrix,
+                                   yaw_torque)
+from auv_formation.errors import ConfigError
+from auv_formation.formation import square
+from auv_formation.performance import DistanceFunnel, modulated_distance_error
+
+
+def framework(seed=3, noise=0.08):
+    f = square(1.0)
+    rng = np.random.default_rng(seed)
+    p = f.q + rng.normal(scale=noise, size=f.q.shape)
+    psi = rng.uniform(-math.pi, math.pi, f.n)
+    return f, p, psi
+
+
+def body_measurements(f, p, psi):
+    owner, other, row = f.graph.half_edges()
+    d = p[other] - p[owner]
+    c, s = np.cos(psi[owner]), np.sin(psi[owner])
+    rel = np.stack([c * d[:, 0] + s * d[:, 1], c * d[:, 1] - s * d[:, 0]], axis=-1)
+    return owner, other, row, rel
+
+
+def test_decentralized_law_equals_the_stacked_law_of_eq10():
+    f, p, psi = framework()
+    fun = DistanceFunnel(f.d_star(), 0.4, 4.0, 0.1, 0.2)
+    t, k_E = 3.0, 0.7
+    lo, hi = fun.bounds(t)
+    # Eq. 10 literally: v_I = -k_E R^T Xi_E E, with the rigidity matrix of the true framework (world frame).
+    e = f.graph.distances(p) - f.d_star()
+    E, xi = modulated_distance_error(e, lo, hi)
+    v_I = -k_E * f.graph.rigidity_matrix(p).T @ (xi * E)
+    # Per vehicle, from its own body-frame measurements only, then rotated to the world for comparison.
+    owner, other, row, rel = body_measurements(f, p, psi)
+    v_body, e_h = formation_velocity(rel, None, f.d_star()[row], lo[row], hi[row], k_E, segment_matrix(owner, 5))
+    c, s = np.cos(psi), np.sin(psi)
+    v_world = np.stack([c * v_body[:, 0] - s * v_body[:, 1], s * v_body[:, 0] + c * v_body[:, 1]], axis=-1)
+    np.testing.assert_allclose(v_world.ravel(), v_I, atol=1e-12)
+    np.testing.assert_allclose(e_h, e[row], atol=1e-12)
+
+
+def test_law_is_independent_of_the_global_frame():
+    """Rotating and translating the whole fleet (and its headings) leaves every body-frame command unchanged."""
+    f, p, psi = framework(seed=5)
+    owner, other, row, rel = body_measurements(f, p, psi)
+    a = 0.9
+    R = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    _, _, _, rel2 = body_measurements(f, p @ R.T + [30.0, -12.0], psi + a)
+    np.testing.assert_allclose(rel, rel2, atol=1e-12)
+
+
+def make_controller(n=5, leader=0, **spec_kw):
+    f = square(1.0)
+    owner, other, row = f.graph.half_edges()
+    lead = np.zeros(n, dtype=bool)
+    lead[leader] = True
+    spec = ControllerSpec(**spec_kw)
+    ref = lambda t: (np.array([0.0, 0.0, 10.0]), np.array([0.5, 0.0, 0.0]))  # noqa: E731
+    return f, owner, other, row, FormationController(spec, owner, f.d_star()[row], lead, reference=ref)
+
+
+def fleet_measurements(f, p, psi, nu=None):
+    owner, other, row, rel = body_measurements(f, p, psi)
+    n = len(p)
+    rel3 = np.concatenate([rel, np.zeros((len(rel), 1))], axis=1)
+    pos = np.concatenate([p, np.full((n, 1), 10.0)], axis=1)
+    return Measurements(rel=rel3, nu=np.zeros((n, 4)) if nu is None else nu, depth=np.full(n, 10.0), heading=psi,
+                        position=pos)
+
+
+def test_each_vehicles_command_depends_only_on_its_own_measurements():
+    f, owner, other, row, ctrl = make_controller(gains=Gains(k_I=1.0))
+    _, p, psi = framework(seed=11)
+    m = fleet_measurements(f, p, psi, nu=np.random.default_rng(0).normal(scale=0.05, size=(5, 4)))
+    ctrl.step(0.0, m)
+    base, _ = FormationController.step(ctrl, 0.04, m)
+    for h in range(len(owner)):
+        ctrl2 = make_controller(gains=Gains(k_I=1.0))[-1]
+        ctrl2.step(0.0, m)
+        m2 = fleet_measurements(f, p, psi, nu=m.nu)
+        m2.rel = m.rel.copy()
+        m2.rel[h, :2] += [0.03, -0.02]  # perturb one neighbour measurement of vehicle owner[h]
+        tau2, _ = ctrl2.step(0.04, m2)
+        changed = np.flatnonzero(np.abs(tau2 - base).max(axis=1) > 1e-12)
+        assert set(changed) <= {owner[h]}, f"half-edge {h} of vehicle {owner[h]} changed vehicles {changed}"
+        assert owner[h] in changed
+
+
+def test_velocity_funnel_initial_widths_contain_the_initial_errors():
+    f, owner, other, row, ctrl = make_controller(velocity_funnel=VelocityFunnelSpec(initial_min=0.4, initial_margin=2.0))
+    _, p, psi = framework(seed=2, noise=0.12)
+    nu = np.zeros((5, 4))
+    nu[:, 0] = [1.5, -0.9, 0.0, 0.3, 2.0]  # some vehicles start fast
+    _, st = ctrl.step(0.0, fleet_measurements(f, p, psi, nu))
+    assert np.all(np.abs(st.v_err) < st.rho_v)
+    assert np.all(st.rho_v >= 0.4)
+    np.testing.assert_allclose(st.rho_v[[0, 4], 0], 2 * np.abs(st.v_err[[0, 4], 0]))
+
+
+def test_output_is_bounded_and_finite_even_far_outside_every_funnel():
+    lim = Limits(max_speed=1.0, max_force=(20.0, 25.0, 30.0), max_torque=3.0)
+    f, owner, other, row, ctrl = make_controller(limits=lim)
+    _, p, psi = framework(seed=4)
+    p = p * 3.5  # every edge far too long
+    nu = np.full((5, 4), 2.0)
+    m = fleet_measurements(f, p, psi, nu)
+    m.position[0, :2] += 1e6
+    for t in (0.0, 0.04, 30.0):
+        tau, st = ctrl.step(t, m)
+        assert np.isfinite(tau).all()
+        assert np.all(np.abs(tau) <= [20.0, 25.0, 30.0, 3.0])
+        assert not st.edge_inside.all()
+        assert np.all(np.linalg.norm(st.v_d, axis=1) <= 1.0 + 1e-12)
+
+
+def test_depth_pid_holds_against_buoyancy_without_windup():
+    spec = DepthSpec(target=10.0, k_p=40, k_i=8, k_d=30, integral_limit=5.0)
+    integral = np.zeros(1)
+    for _ in range(10_000):  # stuck 5 m too shallow for 400 s
+        tau, integral = depth_pid(np.array([5.0]), np.array([0.0]), integral, 0.04, spec)
+    assert abs(spec.k_i * integral[0]) <= 5.0 + 1e-9  # integral force clamped (anti-windup)
+    assert tau[0] > 0  # pushes down (FRD: +Z is down)
+
+
+def test_yaw_torque_turns_towards_the_commanded_velocity():
+    from auv_formation.control import YawSpec
+    spec = YawSpec(k_psi=1.0, k_r=0.5, blend_speed=0.1)
+    v = np.array([[0.0, 0.5], [0.0, -0.5], [0.5, 0.0], [0.001, 0.001]])
+    tau = yaw_torque(v, np.zeros(4), spec)
+    assert tau[0] > 0 and tau[1] < 0  # starboard (+y in FRD) needs +psi
+    assert tau[2] == 0
+    assert abs(tau[3]) < 0.02  # a tiny command barely turns the vehicle
+
+
+def test_rotate_is_orthogonal_and_inverse():
+    rng = np.random.default_rng(0)
+    v = rng.normal(size=(6, 3))
+    a = rng.uniform(-3, 3, 6)
+    c, s = np.cos(a), np.sin(a)
+    w = rotate(v, c, s)
+    np.testing.assert_allclose(np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1))
+    np.testing.assert_allclose(rotate(w, c, s, inverse=True), v, atol=1e-12)
+    np.testing.assert_allclose(w[:, 2], v[:, 2])
+
+
+def test_leader_requires_a_reference():
+    f = square(1.0)
+    owner, other, row = f.graph.half_edges()
+    with pytest.raises(ConfigError, match="reference trajectory"):
+        FormationController(ControllerSpec(), owner, f.d_star()[row], np.eye(5, dtype=bool)[0])
+
+
+def test_one_vehicle_controller_matches_its_row_of_the_fleet_controller():
+    """The onboard controller (n = 1) and the study's fleet controller are the same code and agree."""
+    f, owner, other, row, fleet = make_controller(gains=Gains(k_I=1.0))
+    _, p, psi = framework(seed=8)
+    nu = np.random.default_rng(3).normal(scale=0.1, size=(5, 4))
+    for i in range(5):
+        sel = owner == i
+        lead = np.array([i == 0])
+        ref = fleet.reference
+        single = FormationController(fleet.spec, np.zeros(sel.sum(), dtype=int), f.d_star()[row][sel], lead,
+                                     reference=ref)
+        fleet2 = make_controller(gains=Gains(k_I=1.0))[-1]
+        for t in (0.0, 0.04, 0.08):
+            m = fleet_measurements(f, p, psi + t, nu)
+            tau_f, _ = fleet2.step(t, m)
+            mi = Measurements(rel=m.rel[sel], nu=m.nu[i:i + 1], depth=m.depth[i:i + 1], heading=m.heading[i:i + 1],
+                              position=m.position[i:i + 1])
+            tau_i, _ = single.step(t, mi)
+            np.testing.assert_allclose(tau_i[0], tau_f[i], atol=1e-12)

@@ -1,0 +1,72 @@
+import numpy as np
+import pytest
+
+from auv_formation.errors import ConfigError
+from auv_sim.scenario import DEFAULT_CONFIG, load_scenario
+from auv_formation.config import load_yaml
+
+
+def test_default_scenario_is_the_papers_study():
+    sc = load_scenario()
+    assert sc.n == 5 and sc.leader == 0
+    assert sc.formation.graph.edges == ((0, 1), (0, 2), (0, 3), (1, 2), (1, 4), (2, 3), (3, 4))
+    np.testing.assert_allclose(sorted(sc.formation.d_star()), [np.sqrt(0.5)] * 3 + [1.0] * 4)
+    f = sc.controller.funnel
+    assert (f.safety_distance, f.sensing_range, f.steady_state_error, f.decay_rate) == (0.4, 4.0, 0.1, 0.2)
+    assert sc.controller.rate_hz <= 100
+    assert sc.current.min_speed == 0.1 and sc.current.max_speed == 0.3
+    assert sc.trajectory.speed == 0.5 and sc.trajectory.leg == 3.0
+    assert sc.duration >= sc.trajectory.duration()  # long enough to fly the whole search
+
+
+def test_initial_state_is_near_the_formation_and_reproducible():
+    sc = load_scenario()
+    a, b = sc.initial_state(), sc.initial_state()
+    np.testing.assert_array_equal(a, b)
+    slots = sc.formation.q - sc.formation.q[0]
+    assert np.linalg.norm(a[0:2].T - slots, axis=1).max() <= sc.initial.position_jitter + 1e-12
+
+
+@pytest.mark.parametrize("override, message", [
+    ({"controler": {}}, r"controler: unknown key; did you mean 'controller'\?"),
+    ({"controller": {"gains": {"kE": 1.0}}}, r"controller.gains.kE: unknown key; did you mean 'k_E'\?"),
+    ({"controller": {"rate_hz": "fast"}}, r"controller.rate_hz: must be a number \[Hz\], got 'fast'"),
+    ({"fleet": {"edges": [[0, 1], [0, 2], [0, 3], [1, 2], [1, 4], [2, 3], [3, 9]]}}, "vehicle 9 does not exist"),
+    ({"fleet": {"edges": [[0, 1], [0, 2], [0, 3], [1, 2], [1, 4], [2, 3], [3, 2]]}}, "duplicate"),
+    ({"fleet": {"edges": [[0, 1], [0, 2], [0, 3], [1, 2], [1, 4], [2, 3]]}}, r"rank 6, needed 7"),
+    ({"controller": {"funnel": {"steady_state_error_m": 0.0}}}, "rho_inf must be > 0"),
+    ({"controller": {"funnel": {"safety_distance_m": 0.8}}}, "not above safety_distance_m"),
+    ({"physics_rate_hz": 30}, "whole multiple"),
+    ({"initial": {"position_jitter_m": 0.6}}, None),
+])
+def test_config_rules(override, message, tmp_path):
+    if message is None:
+        # Large jitter may or may not leave the funnels depending on the draw; it must never crash.
+        try:
+            load_scenario(None, override)
+        except ConfigError as exc:
+            assert "initial configuration" in str(exc)
+        return
+    with pytest.raises(ConfigError, match=message):
+        load_scenario(None, override)
+
+
+def test_yaml_errors_name_the_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\ncontroller: {gains: [\n")
+    with pytest.raises(ConfigError, match=r"not valid YAML at line \d+"):
+        load_scenario(bad)
+    with pytest.raises(ConfigError, match="no such config file"):
+        load_scenario(tmp_path / "missing.yaml")
+
+
+def test_yaml_is_loaded_safely(tmp_path):
+    evil = tmp_path / "evil.yaml"
+    evil.write_text("name: !!python/object/apply:os.system ['touch pwned']\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_yaml(evil)
+    assert not (tmp_path / "pwned").exists()
+
+
+def test_default_config_file_exists():
+    assert DEFAULT_CONFIG.exists()

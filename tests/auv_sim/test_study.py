@@ -1,0 +1,92 @@
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from auv_sim.engine import Simulation
+from auv_sim.scenario import DEFAULT_CONFIG, load_scenario
+from auv_sim.study import main, run_study
+
+
+@pytest.fixture(scope="module")
+def default_study():
+    return run_study(load_scenario())
+
+
+def test_default_study_meets_the_papers_specification(default_study):
+    m, rec = default_study
+    assert m["funnel_violations"] == 0
+    assert m["max_abs_edge_error_after_settle_m"] < 0.1
+    assert m["min_pair_distance_m"] > 0.4
+    assert m["max_edge_distance_m"] < 4.0
+    assert m["min_edge_distance_m"] > 0.4
+    assert m["forces_finite"] and m["max_thrust_n"] <= 30.0
+    assert m["velocity_funnel_violations"] == 0
+    assert m["spec"]["passed"]
+    assert m["control_rate_hz"] <= 100
+    # The leader really flew the search (not a fleet that stayed put).
+    assert np.linalg.norm(rec.position[-1, 0, :2] - rec.p_ref[-1, :2]) < 0.5
+    assert m["leader_tracking_rms_m"] < 0.5
+    assert np.ptp(rec.p_ref[:, :2], axis=0).min() > 10
+
+
+def test_metrics_are_computed_against_ground_truth(default_study):
+    m, rec = default_study
+    e = rec.edge_errors()
+    settled = rec.t >= 25.0
+    assert m["max_abs_edge_error_after_settle_m"] == pytest.approx(np.abs(e[settled]).max())
+    assert m["min_edge_distance_m"] == pytest.approx((e + rec.d_star).min())
+
+
+def test_a_broken_controller_is_caught_by_the_metrics():
+    """The metrics can fail: a weak distance gain leaves the formation outside its funnels."""
+    sc = load_scenario(None, {"duration_s": 60, "controller": {"gains": {"k_E": 0.0005, "k_I": 0.0}}})
+    m, _ = run_study(sc)
+    assert m["funnel_violations"] > 0
+    assert not m["spec"]["passed"]
+    assert m["breaches"] and m["first_violation_s"] is not None
+
+
+def test_runs_are_deterministic():
+    sc = load_scenario(None, {"duration_s": 10})
+    a, b = Simulation(sc).run(), Simulation(sc).run()
+    np.testing.assert_array_equal(a.eta, b.eta)
+    np.testing.assert_array_equal(a.tau, b.tau)
+
+
+def test_cli_writes_metrics_and_figures_and_prints_json(tmp_path, capsys):
+    cfg = yaml.safe_load(DEFAULT_CONFIG.read_text())
+    cfg["duration_s"] = 30
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "out"
+    code = main(["--config", str(path), "--out", str(out), "--json"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert code == 0
+    printed = json.loads(lines[-1])
+    stored = json.loads((out / "metrics.json").read_text())
+    assert printed == stored
+    for key in ("funnel_violations", "max_abs_edge_error_after_settle_m", "min_edge_distance_m",
+                "max_edge_distance_m", "min_pair_distance_m", "leader_tracking_rms_m", "max_thrust_n",
+                "sim_time_s", "wall_time_s", "realtime_factor"):
+        assert key in stored
+    assert stored["sim_time_s"] == pytest.approx(30.0)
+    assert math.isfinite(stored["realtime_factor"]) and stored["realtime_factor"] > 1
+    names = {p.name for p in out.glob("*.png")}
+    assert "fig06_paths.png" in names and "fig15_control_inputs.png" in names
+    assert {f"fig{k:02d}" for k in range(6, 16)} <= {n[:5] for n in names}
+    assert all((out / n).stat().st_size > 10_000 for n in names)
+
+
+def test_bad_config_exits_2_with_one_line_and_no_traceback(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: x\nduration_s: 10\ncontroller: {gains: {k_E: -1}}\n")
+    r = subprocess.run([sys.executable, "-m", "auv_sim.study", "--config", str(path), "--out", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines()[-1] == "error: controller.gains.k_E = -1: must be > 0"
