@@ -248,20 +248,22 @@ def formation_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.nd
     return S @ (rel * xi[..., None]), e
 
 
-_PERP = np.array([-1.0, 1.0])
+def phasor(psi: np.ndarray) -> np.ndarray:
+    """exp(i psi): a heading as the complex number that rotates body axes into compass axes."""
+    return np.exp(1j * np.asarray(psi, dtype=float))
 
 
-def rotate(v: np.ndarray, c: np.ndarray, s: np.ndarray, inverse: bool = False) -> np.ndarray:
-    """R(psi) v (body to compass axes) or, with ``inverse``, R(psi)^T v, about the vertical axis.
+def rotate(v: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Rotate the horizontal part of ``v`` (..., 2|3) by the phasor ``e`` (...,); a vertical component is kept.
 
-    v : (..., 2|3) horizontal first; c, s : (...) cos and sin of psi. A third (vertical) component is kept.
+    ``rotate(v_body, phasor(psi))`` is R(psi) v_body (body to compass axes);
+    ``rotate(v, phasor(psi).conj())`` is R(psi)^T v.
     """
-    out = v * c[..., None]
-    turn = v[..., 1::-1] * _PERP          # [-v_y, v_x]
-    turn *= (-s if inverse else s)[..., None]
-    out[..., :2] += turn
-    if v.shape[-1] == 3:
-        out[..., 2] = v[..., 2]
+    if v.shape[-1] == 2 and v.flags.c_contiguous:
+        return (v.view(np.complex128) * e[..., None]).view(np.float64)
+    out = np.array(v, dtype=float, copy=True)
+    h = np.ascontiguousarray(v[..., :2])
+    out[..., :2] = (h.view(np.complex128) * e[..., None]).view(np.float64)
     return out
 
 
@@ -459,10 +461,13 @@ class FormationController:
         """Followers' learned drift velocity [m/s, compass axes: north, east (, down)]."""
         self.last_t: float | None = None
 
-    def velocity_funnel(self, t: float) -> np.ndarray:
-        """rho_v(t) (..., n, dims) [m/s]; requires a first step."""
-        decay = math.exp(-self.spec.velocity_funnel.decay_rate * max(t - self.t_v0, 0.0))
-        return self._rho_v_span * decay + self._rho_v_inf
+    def velocity_funnel(self, t: float | np.ndarray) -> np.ndarray:
+        """rho_v(t) (..., n, dims) [m/s], or (K, ..., n, dims) for an array of K times; requires a first step."""
+        rate = self.spec.velocity_funnel.decay_rate
+        if np.ndim(t) == 0:
+            return self._rho_v_span * math.exp(-rate * max(t - self.t_v0, 0.0)) + self._rho_v_inf
+        decay = np.exp(-rate * np.maximum(np.asarray(t, dtype=float) - self.t_v0, 0.0))
+        return self._rho_v_span * decay.reshape(decay.shape + (1,) * self._rho_v_span.ndim) + self._rho_v_inf
 
     def step(self, t: float, m: Measurements) -> tuple[np.ndarray, Status]:
         """Body forces and yaw torque (..., n, 4) [N, N m] for mission time ``t`` [s], and the status."""
@@ -473,14 +478,14 @@ class FormationController:
         self.last_t = t
         rho_lo, rho_hi = self.funnel.bounds(t)
         v_d, e = formation_velocity(m.rel[..., :d], m.rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
-        c, s = np.cos(m.heading), np.sin(m.heading)
+        heading = phasor(m.heading)
         # Terms the vehicle holds in compass axes (north, east; from its own heading only), rotated
         # into its body frame at once: the followers' learned drift velocity and the leader's tracking.
         compass = None
         if gains.k_I > 0.0:
             # Followers learn the formation's drift velocity (the leader has p_d_dot); see README, "Gains".
             # Kept in compass axes so it does not turn with the vehicle when it yaws.
-            integ = rotate(v_d, c, s)
+            integ = rotate(v_d, heading)
             integ *= (gains.k_I * dt) * self._followers
             integ += self.velocity_integral
             np.fmax(integ, self._vmin, out=integ)
@@ -492,7 +497,7 @@ class FormationController:
                 compass = np.zeros(v_d.shape)
             compass[..., li, :] = leader_velocity(m.position[..., li, :d], p_d[:d], v_ref[:d], gains.k_P)
         if compass is not None:
-            v_d += rotate(compass, c, s, inverse=True)
+            v_d += rotate(compass, heading.conj())
         v_d = limit_norm(v_d, spec.limits.max_speed)
         nu = m.nu
         v_err = nu[..., :d] - v_d

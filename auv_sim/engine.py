@@ -17,7 +17,7 @@ import numpy as np
 from auv_formation.control import FormationController
 from auv_sim.current import OceanCurrent
 from auv_sim.metrics import RunRecord
-from auv_sim.model import PlantArrays, dynamics, relative_velocity, rk4_step
+from auv_sim.model import PlantArrays, dynamics_accel, ground_velocity, relative_velocity, rk4_step
 from auv_sim.scenario import Scenario
 from auv_sim.sensors import SensorModel
 
@@ -107,6 +107,8 @@ class Simulation:
         # Water at every RK4 stage time (t, t + h/2, t + h of each physics step), shaped per vehicle.
         t_stage = np.arange(2 * (K - 1) * sub + 1) * (0.5 * h)
         water = np.ascontiguousarray(np.repeat(self.current.velocity(t_stage)[:, :2, None], n, axis=2))
+        # Preallocated; the loop stores only what it cannot recompute, the rest is filled after it.
+        xs = np.empty((K, 8, n))
         log = Log(t=t_grid, eta=np.empty((K, n, 4)), nu=np.empty((K, n, 4)), tau=np.empty((K, n, 4)),
                   p_ref=p_ref, v_ref=v_ref, current=water[::2 * sub, :, 0].copy(), v_d=np.empty((K, n, dims)),
                   v_err=np.empty((K, n, dims)), rho_v=np.empty((K, n, dims)), ctrl_e=np.empty((K, H)))
@@ -121,19 +123,21 @@ class Simulation:
             i0 = 2 * k * sub
             m, _ = measure(x, water[i0])
             tau, st = ctrl.step(t, m)
-            log.eta[k] = x[:4].T
-            log.nu[k] = m.nu
+            xs[k] = x
             log.tau[k] = tau
             log.v_d[k] = st.v_d
-            log.v_err[k] = st.v_err
-            log.rho_v[k] = st.rho_v
             log.ctrl_e[k] = st.e
             if k == K - 1:
                 break
-            u = tau.T
+            u = plant.input_acceleration(tau.T)
             for j in range(sub):
                 i = i0 + 2 * j
-                x = rk4_step(dynamics, t + j * h, x, h, u, plant, (water[i], water[i + 1], water[i + 2]))
+                x = rk4_step(dynamics_accel, t + j * h, x, h, u, plant, (water[i], water[i + 1], water[i + 2]))
         log.wall_time = time.perf_counter() - start
         self.x = x
+        # Ground truth and the controllers' velocity view, from the stored states (vectorised over time).
+        log.eta[:] = xs[:, :4].transpose(0, 2, 1)
+        log.nu[:] = ground_velocity(xs.transpose(1, 0, 2), water[::2 * sub].transpose(1, 0, 2)).transpose(1, 2, 0)
+        log.v_err[:] = log.nu[..., :dims] - log.v_d
+        log.rho_v[:] = ctrl.velocity_funnel(t_grid)
         return log

@@ -116,7 +116,8 @@ class PlantArrays:
     """Coefficients of :class:`LBV150Params` broadcast once to the fleet's shape ``(*batch, n)``.
 
     Each is a contiguous array of shape (k, *batch, n), the cheapest operands
-    for NumPy on small fleets.
+    for NumPy on small fleets; damping and Coriolis coefficients are stored
+    per unit inertia.
     """
 
     __slots__ = ("shape", "minv", "d_lin", "d_quad", "restoring", "k_cross", "k_munk")
@@ -131,13 +132,19 @@ class PlantArrays:
             return np.stack([full(v) for v in vals])
 
         self.minv = 1.0 / per_axis(p.m_x, p.m_y, p.m_z, p.I_z)
-        self.d_lin = -per_axis(p.X_u, p.Y_v, p.Z_w, p.N_r)
-        self.d_quad = -per_axis(p.X_uu, p.Y_vv, p.Z_ww, p.N_rr)
+        self.d_lin = -per_axis(p.X_u, p.Y_v, p.Z_w, p.N_r) * self.minv
+        self.d_quad = -per_axis(p.X_uu, p.Y_vv, p.Z_ww, p.N_rr) * self.minv
         self.restoring = per_axis(0.0, 0.0, -np.asarray(p.W_minus_B, dtype=float), 0.0)
         mx, my, iz = full(p.m_x), full(p.m_y), full(p.I_z)
         # Coriolis per unit inertia, as factors of [v_r r, u_r r]: surge +m_y/m_x, sway -m_x/m_y.
         self.k_cross = np.stack([my / mx, -mx / my])
         self.k_munk = (my - mx) / iz
+
+    def input_acceleration(self, tau: np.ndarray) -> np.ndarray:
+        """(tau - g) M^-1 (4, *batch, n): what the thrusters and buoyancy alone would accelerate [m/s^2, rad/s^2]."""
+        a = tau - self.restoring
+        a *= self.minv
+        return a
 
 
 def dynamics(t: float, x: np.ndarray, tau: np.ndarray, plant: PlantArrays, water: np.ndarray) -> np.ndarray:
@@ -157,51 +164,52 @@ def dynamics(t: float, x: np.ndarray, tau: np.ndarray, plant: PlantArrays, water
     water : array (2, *batch, n) or broadcastable
         Horizontal current over ground at time t, north and east [m/s, NED].
     """
+    return dynamics_accel(t, x, plant.input_acceleration(tau), plant, water)
+
+
+def dynamics_accel(t: float, x: np.ndarray, a_tau: np.ndarray, plant: PlantArrays, water: np.ndarray) -> np.ndarray:
+    """:func:`dynamics` with the input given as ``a_tau = (tau - g) M^-1`` (computed once per held command)."""
     c = np.cos(x[PSI])
     s = np.sin(x[PSI])
     nu = x[U:]
     ur, vr, r = nu[0], nu[1], nu[3]
     out = np.empty_like(x)
-    p = c * ur                        # eta_dot = J(psi) nu_r + V_c
+    p = np.multiply(c, ur, out=out[X])   # eta_dot = J(psi) nu_r + V_c
     p -= s * vr
     p += water[0]
-    out[X] = p
-    p = s * ur
+    p = np.multiply(s, ur, out=out[Y])
     p += c * vr
     p += water[1]
-    out[Y] = p
-    out[Z:U] = x[W:]                  # z_dot = w_r (no vertical current), psi_dot = r
-    acc = np.abs(nu)                  # (tau - D(nu_r) nu_r - g - C(nu_r) nu_r) / M
+    out[Z:U] = x[W:]                     # z_dot = w_r (no vertical current), psi_dot = r
+    acc = np.abs(nu)                     # a_tau - M^-1 (D(nu_r) nu_r + C(nu_r) nu_r)
     acc *= plant.d_quad
     acc += plant.d_lin
     acc *= nu
-    acc = tau - acc
-    acc -= plant.restoring
-    acc *= plant.minv
-    q = nu[1::-1] * r                 # [v_r r, u_r r]
+    acc = np.subtract(a_tau, acc, out=out[U:])
+    q = nu[1::-1] * r                    # [v_r r, u_r r]
     q *= plant.k_cross
     acc[0:2] += q
     q = plant.k_munk * ur
     q *= vr
     acc[3] -= q
-    out[U:] = acc
     return out
 
 
-def rk4_step(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, tau: np.ndarray,
+def rk4_step(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, u: np.ndarray,
              plant: PlantArrays, water: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-    """One classical fixed-step Runge-Kutta 4 step with ``tau`` held (zero-order hold).
+    """One classical fixed-step Runge-Kutta 4 step of ``f(t, x, u, plant, water)`` with ``u`` held (zero-order hold).
 
-    ``water`` holds the current at t, t + dt/2 and t + dt.
+    ``water`` holds the current at t, t + dt/2 and t + dt. Use ``f = dynamics``
+    with forces, or ``f = dynamics_accel`` with ``plant.input_acceleration(tau)``.
     """
     h2 = 0.5 * dt
-    k = f(t, x, tau, plant, water[0])
+    k = f(t, x, u, plant, water[0])
     out = x + (dt / 6.0) * k
-    k = f(t + h2, x + h2 * k, tau, plant, water[1])
+    k = f(t + h2, x + h2 * k, u, plant, water[1])
     out += (dt / 3.0) * k
-    k = f(t + h2, x + h2 * k, tau, plant, water[1])
+    k = f(t + h2, x + h2 * k, u, plant, water[1])
     out += (dt / 3.0) * k
-    k = f(t + dt, x + dt * k, tau, plant, water[2])
+    k = f(t + dt, x + dt * k, u, plant, water[2])
     out += (dt / 6.0) * k
     return out
 

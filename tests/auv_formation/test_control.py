@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from auv_formation.control import (ControllerSpec, DepthSpec, FormationController, Gains, Limits, Measurements,
-                                   VelocityFunnelSpec, depth_pid, formation_velocity, rotate, segment_matrix,
+                                   VelocityFunnelSpec, depth_pid, formation_velocity, phasor, rotate, segment_matrix,
                                    yaw_torque)
 from auv_formation.errors import ConfigError
 from auv_formation.formation import square
@@ -140,13 +140,15 @@ def test_yaw_torque_turns_towards_the_commanded_velocity():
 
 def test_rotate_is_orthogonal_and_inverse():
     rng = np.random.default_rng(0)
-    v = rng.normal(size=(6, 3))
     a = rng.uniform(-3, 3, 6)
-    c, s = np.cos(a), np.sin(a)
-    w = rotate(v, c, s)
-    np.testing.assert_allclose(np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1))
-    np.testing.assert_allclose(rotate(w, c, s, inverse=True), v, atol=1e-12)
-    np.testing.assert_allclose(w[:, 2], v[:, 2])
+    for dims in (2, 3):
+        v = rng.normal(size=(6, dims))
+        w = rotate(v, phasor(a))
+        np.testing.assert_allclose(np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1))
+        np.testing.assert_allclose(rotate(w, phasor(a).conj()), v, atol=1e-12)
+        np.testing.assert_allclose(w[:, 0], np.cos(a) * v[:, 0] - np.sin(a) * v[:, 1])
+        if dims == 3:
+            np.testing.assert_allclose(w[:, 2], v[:, 2])
 
 
 def test_leader_requires_a_reference():
