@@ -57,13 +57,13 @@ def _finite(where: str, value: float, positive: bool = False, nonneg: bool = Fal
 class Gains:
     """Control gains of eqs. 10 and 15 (see README, "Gains", for why they differ from the paper's)."""
 
-    k_E: float = 0.1
-    """Distance-law gain [m^2/s]."""
+    k_E: float = 0.03
+    """Distance-law gain [m^2/s] (paper: 1, continuous time)."""
     k_P: float = 2.0
-    """Leader position gain [1/s]."""
-    k_V: float = 10.0
-    """Velocity-law gain [N m/s]."""
-    k_I: float = 0.0
+    """Leader position gain [1/s] (paper: 5)."""
+    k_V: float = 14.0
+    """Velocity-law gain [N m/s] (paper: 100)."""
+    k_I: float = 1.5
     """Followers' integral gain on their distance-law velocity [1/s] (0: the paper's law exactly)."""
 
     def __post_init__(self) -> None:
@@ -81,7 +81,7 @@ class VelocityFunnelSpec:
     so the initial error lies strictly inside.
     """
 
-    rho_inf: tuple[float, float, float] = (0.3, 0.3, 0.3)
+    rho_inf: tuple[float, float, float] = (0.4, 0.4, 0.4)
     """Steady-state widths (u, v, w) [m/s]."""
     decay_rate: float = 0.5
     """lambda_v [1/s]."""
@@ -186,7 +186,7 @@ class ControllerSpec:
 
     dims: int = 2
     """2: formation in the horizontal plane, depth by PID; 3: formation in space."""
-    rate_hz: float = 50.0
+    rate_hz: float = 25.0
     """Control rate [Hz] (the period the law was tuned for)."""
     funnel: FunnelSpec = field(default_factory=FunnelSpec)
     gains: Gains = field(default_factory=Gains)

@@ -138,9 +138,9 @@ def _check_nonneg(name: str, value: float) -> float:
 class _Common(Trajectory):
     speed: float = 0.5
     """Cruise speed [m/s] (paper: 0.5 m/s)."""
-    start_time: float = 5.0
-    """Time the leader starts moving [s]."""
-    ramp_time: float = 4.0
+    start_time: float = 20.0
+    """Time the leader starts moving [s] (the formation forms first)."""
+    ramp_time: float = 8.0
     """Duration of the smooth speed ramp-up (and ramp-down) [s]."""
     origin: tuple[float, float] = (0.0, 0.0)
     """Start point, north and east [m, NED]."""
@@ -226,7 +226,7 @@ class CompassBox(_Common):
     """Leg unit n [m] (paper: 3 m)."""
     legs: int = 8
     """Number of legs flown."""
-    corner_cut: float = 1.0
+    corner_cut: float = 1.2
     """Distance from each sharp corner at which the rounded turn starts and ends [m]."""
     clockwise: bool = True
     """Turn direction seen from above."""

@@ -138,7 +138,8 @@ def check_spec(m: dict, safety_distance: float | None, sensing_range: float | No
                steady_state_error: float | None) -> dict:
     """The paper's claims, each as pass/fail with the measured value."""
     checks = {"funnel_violations == 0": m["funnel_violations"] == 0, "forces finite": m["forces_finite"]}
-    if steady_state_error is not None:
+    if steady_state_error is not None and not math.isnan(m["max_abs_edge_error_after_settle_m"]):
+        # (not checked when the run ends before the settle time)
         checks[f"max |e| after settle < {steady_state_error:g} m"] = m["max_abs_edge_error_after_settle_m"] < steady_state_error
     if safety_distance is not None:
         checks[f"min pair distance > {safety_distance:g} m"] = m["min_pair_distance_m"] > safety_distance
@@ -152,7 +153,8 @@ def summary(m: dict) -> str:
     spec = m["spec"]
     lines = [
         f"funnel violations            {m['funnel_violations']}",
-        f"max |e| after {m['settle_time_s']:g} s          {m['max_abs_edge_error_after_settle_m']:.4f} m",
+        f"max |e| after {m['settle_time_s']:g} s          {m['max_abs_edge_error_after_settle_m']:.4f} m"
+        + ("  (run shorter than the settle time)" if math.isnan(m["max_abs_edge_error_after_settle_m"]) else ""),
         f"edge distance range          {m['min_edge_distance_m']:.3f} .. {m['max_edge_distance_m']:.3f} m",
         f"min pair distance            {m['min_pair_distance_m']:.3f} m (vehicles {m['closest_pair']})",
         f"leader tracking rms          {m['leader_tracking_rms_m']:.3f} m",

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from auv_formation.config import Section, load_yaml
-from auv_formation.control import (ControllerSpec, DepthSpec, FunnelSpec, Gains, Limits, VelocityFunnelSpec,
-                                   YawSpec)
+from auv_formation.control import ControllerSpec
 from auv_formation.errors import ConfigError
 from auv_formation.formation import Formation, explicit, square
+from auv_formation.params import controller_from_section, trajectory_from_section
 from auv_formation.performance import check_funnel_spec
-from auv_formation.trajectory import Circle, CompassBox, StraightLine, Trajectory
+from auv_formation.trajectory import Trajectory
 from auv_sim.current import CurrentSpec
 from auv_sim.model import LBV150Params
 
@@ -173,56 +173,6 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     return sc
 
 
-def controller_from_section(s: Section) -> ControllerSpec:
-    dims = s.integer("dims", 2)
-    if dims not in (2, 3):
-        raise ConfigError(f"{s.field('dims')} = {dims}: must be 2 (planar, depth by PID) or 3")
-    rate = s.number("rate_hz", 50.0, unit="Hz", low=0, low_open=True, high=1000)
-    f = s.section("funnel")
-    funnel = FunnelSpec(
-        safety_distance=f.number("safety_distance_m", 0.4, unit="m", low=0, low_open=True),
-        sensing_range=f.number("sensing_range_m", 4.0, unit="m", low=0, low_open=True),
-        steady_state_error=f.number("steady_state_error_m", 0.1, unit="m"),
-        decay_rate=f.number("decay_rate_per_s", 0.2, unit="1/s"),
-    )
-    f.close()
-    g = s.section("gains")
-    gains = Gains(k_E=g.number("k_E", Gains.k_E, low=0, low_open=True),
-                  k_P=g.number("k_P", Gains.k_P, low=0, low_open=True),
-                  k_V=g.number("k_V", Gains.k_V, low=0, low_open=True),
-                  k_I=g.number("k_I", Gains.k_I, low=0))
-    g.close()
-    v = s.section("velocity_funnel")
-    vd = VelocityFunnelSpec()
-    vfun = VelocityFunnelSpec(
-        rho_inf=v.numbers("rho_inf_mps", list(vd.rho_inf), length=3, low=0, low_open=True, unit="m/s"),
-        decay_rate=v.number("decay_rate_per_s", vd.decay_rate, low=0, low_open=True, unit="1/s"),
-        initial_margin=v.number("initial_margin", vd.initial_margin),
-        initial_min=v.number("initial_min_mps", vd.initial_min, low=0, low_open=True, unit="m/s"),
-    )
-    v.close()
-    y = s.section("yaw")
-    yd = YawSpec()
-    yaw = YawSpec(k_psi=y.number("k_psi", yd.k_psi, low=0), k_r=y.number("k_r", yd.k_r, low=0),
-                  blend_speed=y.number("blend_speed_mps", yd.blend_speed, low=0, low_open=True, unit="m/s"))
-    y.close()
-    d = s.section("depth")
-    dd = DepthSpec()
-    depth = DepthSpec(target=d.number("target_m", dd.target, unit="m"), k_p=d.number("k_p", dd.k_p, low=0),
-                      k_i=d.number("k_i", dd.k_i, low=0), k_d=d.number("k_d", dd.k_d, low=0),
-                      integral_limit=d.number("integral_limit_n", dd.integral_limit, low=0, unit="N"))
-    d.close()
-    lim = s.section("limits")
-    ld = Limits()
-    limits = Limits(max_speed=lim.number("max_speed_mps", ld.max_speed, low=0, low_open=True, unit="m/s"),
-                    max_force=lim.numbers("max_force_n", list(ld.max_force), length=3, low=0, low_open=True, unit="N"),
-                    max_torque=lim.number("max_torque_nm", ld.max_torque, low=0, low_open=True, unit="N m"))
-    lim.close()
-    s.close()
-    return ControllerSpec(dims=dims, rate_hz=rate, funnel=funnel, gains=gains, velocity_funnel=vfun, yaw=yaw,
-                          depth=depth, limits=limits)
-
-
 def formation_from_section(s: Section, dims: int) -> Formation:
     n = s.integer("vehicles", 5, low=2)
     leader = s.integer("leader", 0, low=0)
@@ -257,27 +207,6 @@ def formation_from_section(s: Section, dims: int) -> Formation:
         raise ConfigError(f"{s.field('vehicles')} = {n} but the formation has {form.graph.n} vehicles")
     form = Formation(form.q, form.graph, leader)
     return form.check(what="fleet.edges on the desired formation")
-
-
-def trajectory_from_section(s: Section) -> Trajectory:
-    kind = s.string("kind", "compass_box", choices=("compass_box", "line", "circle"))
-    common = dict(speed=s.number("speed_mps", 0.5, unit="m/s", low=0, low_open=True),
-                  start_time=s.number("start_time_s", 5.0, unit="s", low=0),
-                  ramp_time=s.number("ramp_time_s", 4.0, unit="s", low=0, low_open=True),
-                  origin=s.numbers("origin_m", [0.0, 0.0], length=2, unit="m"),
-                  heading=math.radians(s.number("heading_deg", 0.0, unit="deg")),
-                  depth=s.number("depth_m", 10.0, unit="m"))
-    if kind == "compass_box":
-        tr = CompassBox(leg=s.number("leg_m", 3.0, unit="m", low=0, low_open=True), legs=s.integer("legs", 8, low=1),
-                        corner_cut=s.number("corner_cut_m", 1.0, unit="m", low=0, low_open=True),
-                        clockwise=s.boolean("clockwise", True), **common)
-    elif kind == "line":
-        tr = StraightLine(path_length=s.number("length_m", 100.0, unit="m", low=0, low_open=True), **common)
-    else:
-        tr = Circle(radius=s.number("radius_m", 5.0, unit="m", low=0, low_open=True),
-                    clockwise=s.boolean("clockwise", True), **common)
-    s.close()
-    return tr
 
 
 def current_from_section(s: Section) -> CurrentSpec:

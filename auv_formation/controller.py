@@ -1,0 +1,341 @@
+"""One vehicle's formation controller as a ROS 2 node (what runs on the vehicle's computer).
+
+    python -m auv_formation.controller --ros-args -r __ns:=/auv1 --params-file config/seabed_scan.params.yaml
+
+Inputs, all the vehicle's own (nothing about the other vehicles but what its
+sensors measure):
+
+========================== ====================================== =========================
+topic                      type                                   content
+========================== ====================================== =========================
+``neighbours/<auvJ>``      geometry_msgs/PointStamped             position of neighbour J [m, own body frame FRD]
+``dvl``                    geometry_msgs/TwistWithCovarianceStamped  velocity over ground u, v, w [m/s, FRD]
+``imu``                    sensor_msgs/Imu                        heading (attitude in ``map_ned``), yaw rate
+``pressure``               sensor_msgs/FluidPressure              depth from absolute pressure [Pa]
+``usbl`` (leader only)     geometry_msgs/PointStamped             absolute position [m, ``map_ned``]
+``/clock``                 rosgraph_msgs/Clock                    sim time (``use_sim_time``)
+``sim/lockstep``           diagnostic_msgs/DiagnosticArray        only with ``lockstep: true`` (simulator step manifest)
+========================== ====================================== =========================
+
+Outputs: ``thrust`` (geometry_msgs/WrenchStamped, body forces and yaw torque,
+FRD) and ``formation_status`` (diagnostic_msgs/DiagnosticArray: every edge's
+error and funnel, the velocity funnels, the command, counters).
+
+The law is :class:`auv_formation.control.FormationController` with n = 1; the
+neighbour list, desired distances, funnels, gains and the leader's trajectory
+are ROS parameters (see :mod:`auv_formation.params`). The node computes on a
+timer at ``rate_hz``; with ``lockstep: true`` it computes once per simulator
+step, when the step's manifest and every sensor message it announces have
+arrived (deterministic runs, see ``auv_sim.simulator``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import rclpy
+import rclpy.executors
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, TwistWithCovarianceStamped, WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import FluidPressure, Imu
+
+from auv_formation.config import Section
+from auv_formation.control import FormationController, Measurements
+from auv_formation.errors import ConfigError
+from auv_formation.performance import check_funnel_spec
+from auv_formation.params import (controller_from_section, controller_parameter_defaults, trajectory_from_section,
+                                  trajectory_parameter_defaults, unflatten)
+from auv_formation.ros import (COMMAND_QOS, RECORD_QOS, SENSOR_QOS, SENSOR_QOS_BEST_EFFORT, WORLD_FRAME, Topics,
+                               body_frame, finite, pressure_to_depth, quaternion_to_yaw, to_ns, to_time)
+
+#: Node parameters besides the controller and trajectory schema: name -> (default, description).
+NODE_PARAMETERS = {
+    "vehicle": ("", "vehicle name; empty: the node's namespace (e.g. auv1)"),
+    "leader": (False, "true on the vehicle that tracks the trajectory (it also uses its USBL)"),
+    "neighbours": (Parameter.Type.STRING_ARRAY, "names of the neighbours in the sensing graph, e.g. [auv0, auv2]"),
+    "desired_distances_m": (Parameter.Type.DOUBLE_ARRAY, "d*_ij to each neighbour, same order [m]"),
+    "mission_start_s": (0.04, "ROS time at which mission time (funnels, trajectory) is zero [s]"),
+    "lockstep": (False, "compute once per simulator step manifest instead of on the timer"),
+    "sensor_qos": ("reliable", "reliable | best_effort (match best-effort sensor drivers)"),
+}
+
+
+class FormationControllerNode(Node):
+    """The decentralized controller of one vehicle."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("controller", **kwargs)
+        self._declare()
+        cfg = self._read()
+        self.name = cfg["vehicle"]
+        self.topics = Topics(self.name)
+        self.frame = body_frame(self.name)
+        self.neighbours: list[str] = cfg["neighbours"]
+        self.is_leader: bool = cfg["leader"]
+        self.spec = cfg["spec"]
+        self.trajectory = cfg["trajectory"]
+        self.mission_start_ns = int(round(cfg["mission_start_s"] * 1e9))
+        k = len(self.neighbours)
+        self.core = FormationController(self.spec, np.zeros(k, dtype=np.intp), np.asarray(cfg["d_star"]),
+                                        np.array([self.is_leader]), reference=self._reference)
+        # Latest measurements (own sensors only).
+        self._rel = np.zeros((k, 3))
+        self._rel_seen = np.zeros(k, dtype=bool)
+        self._nu = np.zeros(4)
+        self._depth = math.nan
+        self._heading = math.nan
+        self._position = np.full(3, math.nan)
+        self._have = {"dvl": False, "imu": False, "pressure": False, "usbl": not self.is_leader}
+        self.rejected = 0
+        self.steps = 0
+        self._last_ref = None
+        self._status_count = 0
+        self._static_every = max(1, int(round(self.spec.rate_hz)))
+        self._received: dict[str, int] = {}
+        self._pending: tuple[int, dict[str, int]] | None = None
+        qos = SENSOR_QOS if cfg["sensor_qos"] == "reliable" else SENSOR_QOS_BEST_EFFORT
+        self.thrust_pub = self.create_publisher(WrenchStamped, self.topics.thrust, COMMAND_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, self.topics.status, RECORD_QOS)
+        for idx, other in enumerate(self.neighbours):
+            topic = self.topics.neighbour(other)
+            self.create_subscription(PointStamped, topic, self._on_neighbour(idx, topic), qos)
+        self.create_subscription(TwistWithCovarianceStamped, self.topics.dvl, self._counted(self.topics.dvl, self._on_dvl), qos)
+        self.create_subscription(Imu, self.topics.imu, self._counted(self.topics.imu, self._on_imu), qos)
+        self.create_subscription(FluidPressure, self.topics.pressure,
+                                 self._counted(self.topics.pressure, self._on_pressure), qos)
+        if self.is_leader:
+            self.create_subscription(PointStamped, self.topics.usbl, self._counted(self.topics.usbl, self._on_usbl), qos)
+        if cfg["lockstep"]:
+            self.create_subscription(DiagnosticArray, self.topics.lockstep, self._on_manifest, SENSOR_QOS)
+        else:
+            self.create_timer(1.0 / self.spec.rate_hz, self._on_timer)
+        self.get_logger().info(
+            f"{self.name}: {'leader' if self.is_leader else 'follower'} with neighbours {self.neighbours} "
+            f"at {self.spec.rate_hz:g} Hz{' (lockstep)' if cfg['lockstep'] else ''}")
+
+    # -- parameters --------------------------------------------------------
+    def _declare(self) -> None:
+        dyn = ParameterDescriptor(dynamic_typing=True)
+        for name, default in controller_parameter_defaults().items():
+            self.declare_parameter(name, default, dyn)
+        for name, default in trajectory_parameter_defaults().items():
+            self.declare_parameter(f"trajectory.{name}", default, dyn)
+        for name, (default, text) in NODE_PARAMETERS.items():
+            typed = isinstance(default, Parameter.Type)
+            self.declare_parameter(name, default, ParameterDescriptor(description=text, dynamic_typing=not typed))
+
+    def _value(self, name: str):
+        p = self.get_parameter(name)
+        return None if p.type_ == Parameter.Type.NOT_SET else p.value
+
+    def _read(self) -> dict:
+        ctrl_keys = controller_parameter_defaults()
+        ctrl = unflatten({k: _plain(self._value(k)) for k in ctrl_keys})
+        spec = controller_from_section(Section(ctrl, "controller"))
+        kind = self._value("trajectory.kind")
+        tr_keys = trajectory_parameter_defaults(kind if kind in ("compass_box", "line", "circle") else None)
+        traj = trajectory_from_section(Section({k: _plain(self._value(f"trajectory.{k}")) for k in tr_keys},
+                                               "trajectory"))
+        name = self._value("vehicle") or self.get_namespace().strip("/").split("/")[-1]
+        if not name:
+            raise ConfigError("vehicle: no vehicle name; set the parameter or run in a namespace (-r __ns:=/auv1)")
+        neighbours = list(self._value("neighbours") or [])
+        d_star = [float(v) for v in (self._value("desired_distances_m") or [])]
+        if not neighbours:
+            raise ConfigError(f"{name}: neighbours: required, empty; list the vehicle's neighbours, e.g. [auv0, auv2]")
+        if len(d_star) != len(neighbours):
+            raise ConfigError(
+                f"{name}: desired_distances_m has {len(d_star)} values for {len(neighbours)} neighbours "
+                f"{neighbours}; give one distance per neighbour, same order")
+        if len(set(neighbours)) != len(neighbours) or name in neighbours:
+            raise ConfigError(f"{name}: neighbours {neighbours}: each neighbour once, and not the vehicle itself")
+        f = spec.funnel
+        check_funnel_spec(np.asarray(d_star), f.safety_distance, f.sensing_range, f.steady_state_error,
+                          f.decay_rate, where="funnel")
+        qos = self._value("sensor_qos")
+        if qos not in ("reliable", "best_effort"):
+            raise ConfigError(f"{name}: sensor_qos = {qos!r}: must be 'reliable' or 'best_effort'")
+        return {"spec": spec, "trajectory": traj, "vehicle": name, "neighbours": neighbours, "d_star": d_star,
+                "leader": bool(self._value("leader")), "mission_start_s": float(self._value("mission_start_s")),
+                "lockstep": bool(self._value("lockstep")), "sensor_qos": qos}
+
+    def _reference(self, t: float):
+        p, v, _ = self.trajectory.sample(t)
+        self._last_ref = (p, v)
+        return p, v
+
+    # -- measurements ------------------------------------------------------
+    def _counted(self, topic: str, handler):
+        def callback(msg) -> None:
+            self._received[topic] = self._received.get(topic, 0) + 1
+            handler(msg)
+            self._maybe_lockstep()
+        return callback
+
+    def _check_frame(self, msg, expected: str) -> bool:
+        if msg.header.frame_id != expected:
+            self.rejected += 1
+            self.get_logger().warn(f"rejected a message in frame {msg.header.frame_id!r}, expected {expected!r}",
+                                   throttle_duration_sec=5.0)
+            return False
+        return True
+
+    def _on_neighbour(self, idx: int, topic: str):
+        def handler(msg: PointStamped) -> None:
+            p = msg.point
+            if self._check_frame(msg, self.frame) and self._finite_or_reject(p.x, p.y, p.z):
+                self._rel[idx] = (p.x, p.y, p.z)
+                self._rel_seen[idx] = True
+        return self._counted(topic, handler)
+
+    def _finite_or_reject(self, *values: float) -> bool:
+        if finite(*values):
+            return True
+        self.rejected += 1
+        return False
+
+    def _on_dvl(self, msg: TwistWithCovarianceStamped) -> None:
+        v = msg.twist.twist.linear
+        if self._check_frame(msg, self.frame) and self._finite_or_reject(v.x, v.y, v.z):
+            self._nu[:3] = (v.x, v.y, v.z)
+            self._have["dvl"] = True
+
+    def _on_imu(self, msg: Imu) -> None:
+        q, w = msg.orientation, msg.angular_velocity
+        if self._check_frame(msg, self.frame) and self._finite_or_reject(q.x, q.y, q.z, q.w, w.z):
+            self._heading = quaternion_to_yaw(q.x, q.y, q.z, q.w)
+            self._nu[3] = w.z
+            self._have["imu"] = True
+
+    def _on_pressure(self, msg: FluidPressure) -> None:
+        if self._check_frame(msg, self.frame) and self._finite_or_reject(msg.fluid_pressure):
+            self._depth = pressure_to_depth(msg.fluid_pressure)
+            self._have["pressure"] = True
+
+    def _on_usbl(self, msg: PointStamped) -> None:
+        p = msg.point
+        if self._check_frame(msg, WORLD_FRAME) and self._finite_or_reject(p.x, p.y, p.z):
+            self._position[:] = (p.x, p.y, p.z)
+            self._have["usbl"] = True
+
+    # -- control -----------------------------------------------------------
+    def _on_timer(self) -> None:
+        self._step(self.get_clock().now().nanoseconds)
+
+    def _on_manifest(self, msg: DiagnosticArray) -> None:
+        expected = {kv.key: int(kv.value) for st in msg.status for kv in st.values}
+        self._pending = (to_ns(msg.header.stamp), expected)
+        self._maybe_lockstep()
+
+    def _maybe_lockstep(self) -> None:
+        if self._pending is None:
+            return
+        stamp, expected = self._pending
+        if all(self._received.get(topic, 0) >= n for topic, n in expected.items()):
+            self._pending = None
+            self._step(stamp)
+
+    def _step(self, stamp_ns: int) -> None:
+        t = (stamp_ns - self.mission_start_ns) * 1e-9
+        if t < -1e-9:
+            return
+        missing = [k for k, ok in self._have.items() if not ok]
+        if missing:
+            self._publish(stamp_ns, np.zeros(4), None, f"waiting for {', '.join(missing)}",
+                          DiagnosticStatus.WARN, t)
+            return
+        m = Measurements(rel=self._rel.copy(), nu=self._nu[None, :].copy(), depth=np.array([self._depth]),
+                         heading=np.array([self._heading]), position=self._position[None, :].copy(),
+                         rel_ok=self._rel_seen.copy())
+        tau, st = self.core.step(max(t, 0.0), m)
+        self.steps += 1
+        self._publish(stamp_ns, tau[0], st, "", None, t)
+
+    def _publish(self, stamp_ns: int, tau: np.ndarray, st, note: str, level, t: float) -> None:
+        stamp = to_time(stamp_ns)
+        w = WrenchStamped()
+        w.header.stamp = stamp
+        w.header.frame_id = self.frame
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = float(tau[0]), float(tau[1]), float(tau[2])
+        w.wrench.torque.z = float(tau[3])
+        self.thrust_pub.publish(w)
+        self.status_pub.publish(self._status(stamp, tau, st, note, level, t))
+
+    def _status(self, stamp, tau, st, note, level, t) -> DiagnosticArray:
+        """Per step: time, command, each edge's error and funnel, velocity errors and funnels, breach,
+        counters (the leader adds its reference); about once a second, and first, also the static
+        configuration (vehicle, leader, funnel specification, desired distances)."""
+        values = [("t", t), ("tau.x", tau[0]), ("tau.y", tau[1]), ("tau.z", tau[2]), ("tau.n", tau[3]),
+                  ("steps", self.steps), ("rejected_messages", self.rejected)]
+        if self._status_count % self._static_every == 0:
+            f = self.spec.funnel
+            values += [("vehicle", self.name), ("leader", self.is_leader), ("dims", self.spec.dims),
+                       ("safety_distance_m", f.safety_distance), ("sensing_range_m", f.sensing_range),
+                       ("steady_state_error_m", f.steady_state_error), ("decay_rate_per_s", f.decay_rate)]
+            values += [(f"d_star.{other}", self.core.funnel.d_star[k]) for k, other in enumerate(self.neighbours)]
+        self._status_count += 1
+        breaches = []
+        if st is not None:
+            inside = st.edge_inside
+            for k, other in enumerate(self.neighbours):
+                values += [(f"e.{other}", st.e[k]), (f"rho_lo.{other}", st.rho_lo[k]), (f"rho_hi.{other}", st.rho_hi[k])]
+                if not inside[k]:
+                    breaches.append(other)
+            for a, axis in enumerate("uvw"[:st.v_err.shape[-1]]):
+                values += [(f"v_err.{axis}", st.v_err[0, a]), (f"rho_v.{axis}", st.rho_v[0, a])]
+            if self.is_leader and self._last_ref is not None:
+                p_d, v_ref = self._last_ref
+                values += [(f"p_ref.{c}", p_d[a]) for a, c in enumerate("xyz")]
+                values += [(f"v_ref.{c}", v_ref[a]) for a, c in enumerate("xyz")]
+        values.append(("breach", bool(breaches)))
+        if level is None:
+            level = DiagnosticStatus.ERROR if breaches else DiagnosticStatus.OK
+            note = f"outside the funnel of edges to {', '.join(breaches)}" if breaches else "all edges inside their funnels"
+        status = DiagnosticStatus(level=level, name=f"{self.name}/formation", message=note, hardware_id=self.name,
+                                  values=[KeyValue(key=k, value=_text(v)) for k, v in values])
+        arr = DiagnosticArray()
+        arr.header.stamp = stamp
+        arr.status = [status]
+        return arr
+
+
+def _plain(v):
+    """ROS parameter values to plain Python (arrays come back as array.array or lists)."""
+    if isinstance(v, (list, tuple)) or type(v).__name__ == "array":
+        return [float(x) if isinstance(x, float) else x for x in v]
+    return v
+
+
+def _text(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return str(v)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args if args is not None else sys.argv)
+    try:
+        node = FormationControllerNode()
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""ROS 2 conventions of the suite: names, frames, QoS, and message <-> numpy conversions.
+
+Frames (REP-103/105 with marine NED/FRD suffixes, as MAVROS and draft REP-156):
+the world frame is ``map_ned`` (x north, y east, z down), each body frame
+``auvN/base_link_frd`` (x forward, y starboard, z down). Only
+common_interfaces message types are used, so any ROS 2 Jazzy machine can echo,
+record and replay every topic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+WORLD_FRAME = "map_ned"
+
+#: Sensor streams (simulator -> controller). Reliable so a lockstep run loses nothing; a
+#: best-effort subscriber also matches (set ``sensor_qos: best_effort`` for best-effort drivers).
+SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+SENSOR_QOS_BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                                    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+#: Commands (controller -> simulator or thruster allocator).
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: Status, ground truth and other records: reliable and deep enough that recorders keep every message.
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: /clock as the simulator offers it (a reliable publisher matches rclpy's best-effort clock subscription).
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+def quiet_publisher() -> PublisherEventCallbacks:
+    """No QoS-event handlers on a publisher.
+
+    rclpy adds each publisher's default event handlers to every executor wait
+    set; a node with dozens of publishers (the simulator) then spends most of
+    its time rebuilding wait sets. Incompatible-QoS warnings still appear on
+    the subscriber side, which keeps its handlers.
+    """
+    return PublisherEventCallbacks(use_default_callbacks=False)
+
+
+WATER_DENSITY = 1025.0
+"""Sea water density [kg/m^3] for pressure <-> depth."""
+GRAVITY = 9.80665
+"""[m/s^2]."""
+ATMOSPHERE = 101325.0
+"""Surface pressure [Pa]."""
+
+
+def vehicle_name(i: int) -> str:
+    """Name (and namespace) of vehicle ``i``: ``auv<i>``."""
+    return f"auv{i}"
+
+
+def body_frame(name: str) -> str:
+    """Body frame id of a vehicle: ``<name>/base_link_frd``."""
+    return f"{name}/base_link_frd"
+
+
+class Topics:
+    """Topic names of one vehicle (absolute, so remapping the namespace is explicit)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        ns = f"/{name}"
+        self.dvl = f"{ns}/dvl"
+        self.imu = f"{ns}/imu"
+        self.pressure = f"{ns}/pressure"
+        self.usbl = f"{ns}/usbl"
+        self.thrust = f"{ns}/thrust"
+        self.status = f"{ns}/formation_status"
+        self.ground_truth = f"{ns}/ground_truth"
+        self.lockstep = f"{ns}/sim/lockstep"
+
+    def neighbour(self, other: str) -> str:
+        """Relative position of ``other`` as measured by this vehicle."""
+        return f"/{self.name}/neighbours/{other}"
+
+
+CURRENT_TOPIC = "/current"
+MARKERS_TOPIC = "/fleet_markers"
+SIM_STATUS_TOPIC = "/simulator/status"
+
+
+# ----------------------------------------------------------------------------- conversions
+def to_time(ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def to_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def yaw_to_quaternion(psi: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by ``psi`` about the NED down axis (attitude of FRD in NED)."""
+    return 0.0, 0.0, math.sin(0.5 * psi), math.cos(0.5 * psi)
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Heading psi [rad] of an attitude quaternion of FRD in NED."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def depth_to_pressure(depth: float) -> float:
+    """Absolute pressure [Pa] at ``depth`` [m] (hydrostatic, sea water)."""
+    return ATMOSPHERE + WATER_DENSITY * GRAVITY * depth
+
+
+def pressure_to_depth(p: float) -> float:
+    """Depth [m] from absolute pressure [Pa]."""
+    return (p - ATMOSPHERE) / (WATER_DENSITY * GRAVITY)
+
+
+def finite(*values: float) -> bool:
+    """All values are finite floats."""
+    return all(math.isfinite(v) for v in values)
+
+
+def as_array(values) -> np.ndarray:
+    return np.asarray(values, dtype=float)

@@ -1,0 +1,75 @@
+"""A live monitor node: collects ground truth and status of a running fleet (for bringup and tests).
+
+It subscribes with ``raw=True`` and keeps the serialized CDR messages, so it
+costs the running mission almost nothing; :meth:`MonitorNode.builder` decodes
+them once, after the mission.
+"""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from auv_formation.ros import RECORD_QOS, SIM_STATUS_TOPIC, Topics, to_ns, vehicle_name
+from auv_sim.monitor import RecordBuilder, odometry_fields, status_values
+
+
+class MonitorNode(Node):
+    """Subscribes to every vehicle's ground truth and formation status and to the simulator status."""
+
+    def __init__(self, n: int, **kwargs) -> None:
+        super().__init__("monitor", **kwargs)
+        self.raw: dict[str, list[bytes]] = {}
+        self.kind: dict[str, tuple[str, type]] = {}
+        self.sim_status: dict[str, str] = {}
+        self.names = [vehicle_name(i) for i in range(n)]
+        for nm in self.names:
+            tp = Topics(nm)
+            self._subscribe(nm, tp.ground_truth, Odometry)
+            self._subscribe(nm, tp.status, DiagnosticArray)
+        self.create_subscription(DiagnosticArray, SIM_STATUS_TOPIC, self._on_sim_status, RECORD_QOS)
+
+    def _subscribe(self, name: str, topic: str, msg_type: type) -> None:
+        store = self.raw.setdefault(topic, [])
+        self.kind[topic] = (name, msg_type)
+        self.create_subscription(msg_type, topic, store.append, RECORD_QOS, raw=True)
+
+    @property
+    def received(self) -> dict[str, int]:
+        return {topic: len(v) for topic, v in self.raw.items()}
+
+    def samples(self) -> int:
+        return min(len(self.raw[Topics(nm).ground_truth]) for nm in self.names)
+
+    def _on_sim_status(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            self.sim_status = {kv.key: kv.value for kv in st.values}
+            self.sim_status["message"] = st.message
+
+    @property
+    def sim_finished(self) -> bool:
+        return self.sim_status.get("finished") == "true"
+
+    def complete(self) -> bool:
+        """Every ground-truth message the simulator reports having published has arrived."""
+        if not self.sim_finished:
+            return False
+        return all(len(self.raw[Topics(nm).ground_truth]) >= int(self.sim_status.get(f"published{Topics(nm).ground_truth}", 0))
+                   for nm in self.names)
+
+    def builder(self) -> RecordBuilder:
+        """Decode everything received into a :class:`RecordBuilder`."""
+        b = RecordBuilder()
+        for topic, blobs in self.raw.items():
+            name, msg_type = self.kind[topic]
+            for blob in blobs:
+                msg = deserialize_message(blob, msg_type)
+                if msg_type is Odometry:
+                    b.add_ground_truth(name, to_ns(msg.header.stamp), *odometry_fields(msg))
+                else:
+                    _, values = status_values(msg)
+                    if values:
+                        b.add_status(name, to_ns(msg.header.stamp), values)
+        return b

@@ -1,0 +1,483 @@
+"""The fleet simulator as a ROS 2 node: LBV150 dynamics, currents, sensors, ground truth, /clock.
+
+    python -m auv_sim.simulator --ros-args -p scenario:=config/seabed_scan.yaml -p mode:=lockstep
+
+It integrates the whole fleet with the numpy core (the same plant, current
+and sensor models as ``python -m auv_sim.study``), holds each vehicle's latest
+``thrust`` command, and publishes every vehicle's sensor topics with honest
+frame ids, ``/clock`` on every physics step, ground truth, the current and a
+MarkerArray of the fleet and its graph. The simulator owns time.
+
+Modes
+-----
+``lockstep`` (deterministic, as fast as possible)
+    At each control step it publishes the sensors, then per vehicle a
+    manifest on ``/auvN/sim/lockstep`` (how many messages each sensor topic
+    has carried so far), then ``/clock``; it advances only when every
+    controller has answered with a command stamped with that step's time.
+    A controller with ``lockstep: true`` computes once it holds the manifest
+    and every message it announces, so arrival order across topics does not
+    matter.
+``realtime`` (paced by the wall clock, ``rate`` times real time)
+    Each physics step uses the latest command received before it starts.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import rclpy.executors
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PointStamped, TwistWithCovarianceStamped, Vector3Stamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure, Imu
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from auv_formation.errors import ConfigError, FormationError
+from auv_formation.ros import (CLOCK_QOS, COMMAND_QOS, CURRENT_TOPIC, MARKERS_TOPIC, RECORD_QOS, SENSOR_QOS,
+                               SIM_STATUS_TOPIC, WORLD_FRAME, Topics, body_frame, depth_to_pressure, finite, quiet_publisher,
+                               to_ns, to_time, vehicle_name, yaw_to_quaternion)
+from auv_sim.current import OceanCurrent
+from auv_sim.model import PlantArrays, dynamics_accel, ground_velocity, relative_velocity, rk4_step
+from auv_sim.scenario import DEFAULT_CONFIG, Scenario, load_scenario
+from auv_sim.sensors import SensorModel
+
+
+class SimulationError(FormationError):
+    """The simulation cannot go on (a controller stopped answering, a node died)."""
+
+
+PARAMETERS = {
+    "scenario": (str(DEFAULT_CONFIG), "scenario YAML (fleet, formation, plant, current, sensors)"),
+    "mode": ("lockstep", "lockstep (deterministic, as fast as possible) | realtime"),
+    "rate": (1.0, "real-time factor in realtime mode"),
+    "duration_s": (0.0, "mission length [s]; 0: the scenario's"),
+    "mission_start_s": (0.04, "ROS time of mission time zero [s] (one control period: the controllers' first tick)"),
+    "markers_rate_hz": (5.0, "MarkerArray rate [Hz, sim time]; 0: off"),
+    "command_timeout_s": (20.0, "lockstep: wall time to wait for a controller's command before giving up [s]"),
+    "wait_for_ground_truth_subscribers": (False, "do not start until every ground-truth topic has a subscriber "
+                                                 "(a monitor or recorder that must not miss the start)"),
+    "exit_when_done": (True, "exit after the mission; false: keep publishing the final status until stopped"),
+}
+
+
+class SimulatorNode(Node):
+    """Simulated fleet; drive it with :func:`run_lockstep` or :func:`run_realtime`."""
+
+    def __init__(self, scenario: Scenario | None = None, **kwargs) -> None:
+        super().__init__("simulator", **kwargs)
+        for name, (default, text) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=text, dynamic_typing=True))
+        self.mode = self._param("mode")
+        if self.mode not in ("lockstep", "realtime"):
+            raise ConfigError(f"mode = {self.mode!r}: must be 'lockstep' or 'realtime'")
+        self.rate = float(self._param("rate"))
+        if not self.rate > 0:
+            raise ConfigError(f"rate = {self.rate}: the real-time factor must be > 0")
+        sc = scenario if scenario is not None else load_scenario(Path(self._param("scenario")))
+        self.sc = sc
+        duration = float(self._param("duration_s"))
+        self.duration = duration if duration > 0 else sc.duration
+        self.n = sc.n
+        self.names = [vehicle_name(i) for i in range(sc.n)]
+        self.topics = [Topics(nm) for nm in self.names]
+        self.frames = [body_frame(nm) for nm in self.names]
+        g = sc.formation.graph
+        self.owner, self.other, self.row = g.half_edges()
+        self.sensors = SensorModel(self.owner, self.other, sc.n, sc.controller.funnel.sensing_range)
+        self.plant = PlantArrays(sc.plant, (sc.n,))
+        self.current = OceanCurrent(sc.current, np.random.default_rng(sc.seed + 1))
+        self.funnel = sc.controller.funnel.for_distances(sc.formation.d_star())
+        x0 = sc.initial_state()
+        x0[4:] = relative_velocity(x0[3], x0[4:], self._water(0.0))
+        self.x = x0
+        self.dt_ns = int(round(1e9 / sc.controller.rate_hz))
+        self.sub = sc.substeps
+        self.t0_ns = int(round(float(self._param("mission_start_s")) * 1e9))
+        self.k = 0
+        self.steps = int(round(self.duration * sc.controller.rate_hz))
+        self.tau = np.zeros((4, sc.n))
+        self.cmd_stamp = np.full(sc.n, -1, dtype=np.int64)
+        self.bad_commands = 0
+        self.published: dict[str, int] = {}
+        self.latencies_s: list[float] = []
+        self._sent_wall: dict[int, float] = {}
+        self._future: Future | None = None
+        self.wall_start: float | None = None
+        """Wall clock (monotonic) at the first step [s]."""
+        markers = float(self._param("markers_rate_hz"))
+        self.marker_every = max(1, int(round(sc.controller.rate_hz / markers))) if markers > 0 else 0
+        self.command_timeout = float(self._param("command_timeout_s"))
+        # Publishers (all reliable: a lockstep run loses nothing, recorders get every message).
+        self.clock_pub = self._publisher(Clock, "/clock", CLOCK_QOS)
+        self.current_pub = self._publisher(Vector3Stamped, CURRENT_TOPIC, RECORD_QOS)
+        self.marker_pub = self._publisher(MarkerArray, MARKERS_TOPIC, RECORD_QOS)
+        self.status_pub = self._publisher(DiagnosticArray, SIM_STATUS_TOPIC, RECORD_QOS)
+        self.pubs = []
+        for i, tp in enumerate(self.topics):
+            p = {"dvl": self._publisher(TwistWithCovarianceStamped, tp.dvl, SENSOR_QOS),
+                 "imu": self._publisher(Imu, tp.imu, SENSOR_QOS),
+                 "pressure": self._publisher(FluidPressure, tp.pressure, SENSOR_QOS),
+                 "gt": self._publisher(Odometry, tp.ground_truth, RECORD_QOS),
+                 "lockstep": self._publisher(DiagnosticArray, tp.lockstep, SENSOR_QOS)}
+            if i == sc.leader:
+                p["usbl"] = self._publisher(PointStamped, tp.usbl, SENSOR_QOS)
+            self.pubs.append(p)
+            self.create_subscription(WrenchStamped, tp.thrust, self._on_thrust(i), COMMAND_QOS)
+        self.neighbour_pubs = [self._publisher(PointStamped, self.topics[o].neighbour(self.names[j]), SENSOR_QOS)
+                               for o, j in zip(self.owner, self.other)]
+        self.sensor_topics = [self._sensor_topics(i) for i in range(sc.n)]
+        self._make_messages()
+        self.get_logger().info(f"{sc.name}: {sc.n} vehicles, {self.mode}, {self.duration:g} s at "
+                               f"{sc.controller.rate_hz:g} Hz (physics {sc.physics_rate:g} Hz)")
+
+    # -- helpers -----------------------------------------------------------
+    def _publisher(self, msg_type, topic: str, qos):
+        return self.create_publisher(msg_type, topic, qos, event_callbacks=quiet_publisher())
+
+    def _param(self, name: str):
+        return self.get_parameter(name).value
+
+    def _water(self, t: float) -> np.ndarray:
+        """Current at mission time t, shaped (2, n) [m/s, NED]."""
+        return np.repeat(self.current.velocity(t)[:2, None], self.n, axis=1)
+
+    def _sensor_topics(self, i: int) -> list[str]:
+        tp = self.topics[i]
+        out = [tp.neighbour(self.names[j]) for o, j in zip(self.owner, self.other) if o == i]
+        out += [tp.dvl, tp.imu, tp.pressure] + ([tp.usbl] if i == self.sc.leader else [])
+        return out
+
+    def _publish(self, pub, msg) -> None:
+        pub.publish(msg)
+        self.published[pub.topic_name] = self.published.get(pub.topic_name, 0) + 1
+
+    @property
+    def t_ns(self) -> int:
+        """ROS time of the current control step [ns]."""
+        return self.t0_ns + self.k * self.dt_ns
+
+    @property
+    def mission_time(self) -> float:
+        return self.k * self.dt_ns * 1e-9
+
+    @property
+    def finished(self) -> bool:
+        return self.k > self.steps
+
+    def publish_clock(self, ns: int) -> None:
+        self._publish(self.clock_pub, Clock(clock=to_time(ns)))
+
+    # -- commands ----------------------------------------------------------
+    def _on_thrust(self, i: int):
+        def callback(msg: WrenchStamped) -> None:
+            f, q = msg.wrench.force, msg.wrench.torque
+            values = (f.x, f.y, f.z, q.z)
+            if msg.header.frame_id != self.frames[i] or not finite(*values):
+                self.bad_commands += 1
+                self.get_logger().warn(f"ignored a command for {self.names[i]} (frame {msg.header.frame_id!r})",
+                                       throttle_duration_sec=5.0)
+                return
+            lim = np.array([*self.sc.controller.limits.max_force, self.sc.controller.limits.max_torque])
+            self.tau[:, i] = np.clip(values, -lim, lim)     # actuators saturate whatever is asked
+            stamp = to_ns(msg.header.stamp)
+            self.cmd_stamp[i] = stamp
+            sent = self._sent_wall.get(stamp)
+            if sent is not None:
+                self.latencies_s.append(time.monotonic() - sent)
+            fut = self._future
+            if fut is not None and not fut.done() and np.all(self.cmd_stamp == self.t_ns):
+                fut.set_result(True)
+        return callback
+
+    def commands_future(self) -> Future:
+        """A future completed when every vehicle has a command stamped with the current step."""
+        self._future = Future()
+        if np.all(self.cmd_stamp == self.t_ns):
+            self._future.set_result(True)
+        return self._future
+
+    def missing_commands(self) -> list[str]:
+        return [nm for nm, s in zip(self.names, self.cmd_stamp) if s != self.t_ns]
+
+    # -- publishing --------------------------------------------------------
+    def _make_messages(self) -> None:
+        """One message object per topic, frames set once; each step only fills in stamps and values."""
+        self._nb_msgs = []
+        for h in range(len(self.owner)):
+            msg = PointStamped()
+            msg.header.frame_id = self.frames[self.owner[h]]
+            self._nb_msgs.append(msg)
+        self._msgs = []
+        for i in range(self.n):
+            frame = self.frames[i]
+            d = {"dvl": TwistWithCovarianceStamped(), "imu": Imu(), "pressure": FluidPressure(), "gt": Odometry(),
+                 "usbl": PointStamped()}
+            for key in ("dvl", "imu", "pressure"):
+                d[key].header.frame_id = frame
+            d["imu"].linear_acceleration_covariance[0] = -1.0  # no accelerometer data
+            d["usbl"].header.frame_id = WORLD_FRAME
+            d["gt"].header.frame_id = WORLD_FRAME
+            d["gt"].child_frame_id = frame
+            self._msgs.append(d)
+        self._current_msg = Vector3Stamped()
+        self._current_msg.header.frame_id = WORLD_FRAME
+
+    def publish_step(self, lockstep: bool) -> None:
+        """Sensors, ground truth, current, markers, the lockstep manifests, then /clock, for the current step."""
+        if self.wall_start is None:
+            self.wall_start = time.monotonic()
+        t = self.mission_time
+        ns = self.t_ns
+        stamp = to_time(ns)
+        water = self._water(t)
+        m, dist = self.sensors.measure(self.x, water)
+        self._sent_wall[ns] = time.monotonic()
+        if len(self._sent_wall) > 1000:
+            self._sent_wall.pop(next(iter(self._sent_wall)))
+        rel = m.rel.tolist()
+        for h, pub in enumerate(self.neighbour_pubs):
+            if m.rel_ok[h]:
+                msg = self._nb_msgs[h]
+                msg.header.stamp = stamp
+                pt = msg.point
+                pt.x, pt.y, pt.z = rel[h]
+                self._publish(pub, msg)
+        nu = m.nu.tolist()
+        nu_true = ground_velocity(self.x, water).T.tolist()
+        x = self.x.T.tolist()
+        for i in range(self.n):
+            p = self.pubs[i]
+            msgs = self._msgs[i]
+            xi = x[i]
+            dvl = msgs["dvl"]
+            dvl.header.stamp = stamp
+            lin = dvl.twist.twist.linear
+            lin.x, lin.y, lin.z = nu[i][:3]
+            self._publish(p["dvl"], dvl)
+            imu = msgs["imu"]
+            imu.header.stamp = stamp
+            q = imu.orientation
+            q.x, q.y, q.z, q.w = yaw_to_quaternion(xi[3])
+            imu.angular_velocity.z = nu[i][3]
+            self._publish(p["imu"], imu)
+            pr = msgs["pressure"]
+            pr.header.stamp = stamp
+            pr.fluid_pressure = depth_to_pressure(xi[2])
+            self._publish(p["pressure"], pr)
+            if "usbl" in p:
+                u = msgs["usbl"]
+                u.header.stamp = stamp
+                u.point.x, u.point.y, u.point.z = xi[0], xi[1], xi[2]
+                self._publish(p["usbl"], u)
+            gt = msgs["gt"]
+            gt.header.stamp = stamp
+            pos = gt.pose.pose.position
+            pos.x, pos.y, pos.z = xi[0], xi[1], xi[2]
+            q = gt.pose.pose.orientation
+            q.x, q.y, q.z, q.w = yaw_to_quaternion(xi[3])
+            lin = gt.twist.twist.linear
+            lin.x, lin.y, lin.z = nu_true[i][:3]
+            gt.twist.twist.angular.z = nu_true[i][3]
+            self._publish(p["gt"], gt)
+        cur = self._current_msg
+        cur.header.stamp = stamp
+        cur.vector.x, cur.vector.y = float(water[0, 0]), float(water[1, 0])
+        self._publish(self.current_pub, cur)
+        if self.marker_every and self.k % self.marker_every == 0:
+            self._publish(self.marker_pub, self._markers(stamp, dist))
+        if lockstep:
+            for i in range(self.n):
+                arr = DiagnosticArray()
+                arr.header.stamp = stamp
+                arr.status = [DiagnosticStatus(name=f"{self.names[i]}/lockstep", hardware_id=self.names[i],
+                                               message="sensor messages sent so far, per topic",
+                                               values=[KeyValue(key=tp, value=str(self.published.get(tp, 0)))
+                                                       for tp in self.sensor_topics[i]])]
+                self._publish(self.pubs[i]["lockstep"], arr)
+        self.publish_clock(ns)
+
+    def _markers(self, stamp, dist: np.ndarray) -> MarkerArray:
+        arr = MarkerArray()
+        for i in range(self.n):
+            mk = Marker()
+            mk.header.stamp = stamp
+            mk.header.frame_id = WORLD_FRAME
+            mk.ns, mk.id, mk.type, mk.action = "vehicles", i, Marker.ARROW, Marker.ADD
+            mk.pose.position = Point(x=float(self.x[0, i]), y=float(self.x[1, i]), z=float(self.x[2, i]))
+            q = mk.pose.orientation
+            q.x, q.y, q.z, q.w = yaw_to_quaternion(float(self.x[3, i]))
+            mk.scale.x, mk.scale.y, mk.scale.z = 0.4, 0.15, 0.15
+            mk.color = ColorRGBA(r=1.0, g=0.6, b=0.0, a=1.0) if i == self.sc.leader else ColorRGBA(r=0.1, g=0.5, b=1.0, a=1.0)
+            arr.markers.append(mk)
+        edges = Marker()
+        edges.header.stamp = stamp
+        edges.header.frame_id = WORLD_FRAME
+        edges.ns, edges.id, edges.type, edges.action = "graph", 0, Marker.LINE_LIST, Marker.ADD
+        edges.scale.x = 0.03
+        edges.pose.orientation.w = 1.0
+        lo, hi = self.funnel.bounds(self.mission_time)
+        e_true = self.sc.formation.graph.distances(self.x[0:2].T) - self.sc.formation.d_star()
+        for k, (a, b) in enumerate(self.sc.formation.graph.edges):
+            ok = -lo[k] < e_true[k] < hi[k]
+            colour = ColorRGBA(r=0.1, g=0.8, b=0.2, a=1.0) if ok else ColorRGBA(r=1.0, g=0.0, b=0.0, a=1.0)
+            for v in (a, b):
+                edges.points.append(Point(x=float(self.x[0, v]), y=float(self.x[1, v]), z=float(self.x[2, v])))
+                edges.colors.append(colour)
+        arr.markers.append(edges)
+        return arr
+
+    def publish_status(self, finished: bool = False, note: str = "") -> None:
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="simulator", hardware_id="simulator",
+                              message=note or ("finished" if finished else self.mode))
+        wall = time.monotonic() - self.wall_start if self.wall_start is not None else 0.0
+        values = [("mode", self.mode), ("rate", self.rate), ("step", self.k), ("steps", self.steps),
+                  ("t", self.mission_time), ("wall_s", wall), ("finished", "true" if finished else "false"),
+                  ("bad_commands", self.bad_commands)]
+        if self.latencies_s:
+            lat = np.array(self.latencies_s)
+            values += [("latency_p50_ms", 1e3 * float(np.percentile(lat, 50))),
+                       ("latency_p99_ms", 1e3 * float(np.percentile(lat, 99)))]
+        values += [(f"published{topic}", n) for topic, n in sorted(self.published.items())]
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values]
+        arr = DiagnosticArray()
+        arr.header.stamp = to_time(self.t_ns)
+        arr.status = [st]
+        self._publish(self.status_pub, arr)
+
+    # -- physics -----------------------------------------------------------
+    def advance(self) -> None:
+        """Integrate one control period with the held commands, publishing /clock at each physics step."""
+        h = self.dt_ns * 1e-9 / self.sub
+        u = self.plant.input_acceleration(self.tau)
+        t = self.mission_time
+        for j in range(self.sub):
+            tj = t + j * h
+            water = (self._water(tj), self._water(tj + 0.5 * h), self._water(tj + h))
+            self.x = rk4_step(dynamics_accel, tj, self.x, h, u, self.plant, water)
+            if j < self.sub - 1:
+                self.publish_clock(self.t_ns + (j + 1) * self.dt_ns // self.sub)
+        self.k += 1
+
+    def graph_ready(self) -> bool:
+        """Every controller is up: its thrust publisher is matched and it subscribes to its sensors."""
+        need_gt = bool(self._param("wait_for_ground_truth_subscribers"))
+        for i in range(self.n):
+            if self.count_publishers(self.topics[i].thrust) < 1:
+                return False
+            if self.pubs[i]["imu"].get_subscription_count() < 1 or self.pubs[i]["dvl"].get_subscription_count() < 1:
+                return False
+            if need_gt and self.pubs[i]["gt"].get_subscription_count() < 1:
+                return False
+        return self.status_pub.get_subscription_count() > 0 if need_gt else True
+
+
+# ----------------------------------------------------------------------------- drivers
+def wait_for_graph(executor, sim: SimulatorNode, timeout_s: float = 60.0) -> None:
+    """Publish /clock at the start time until every controller is connected."""
+    deadline = time.monotonic() + timeout_s
+    while not sim.graph_ready():
+        if time.monotonic() > deadline:
+            missing = [nm for i, nm in enumerate(sim.names) if sim.count_publishers(sim.topics[i].thrust) < 1]
+            raise SimulationError(f"controllers not connected after {timeout_s:g} s: {', '.join(missing) or 'sensors'}")
+        sim.publish_clock(0)
+        executor.spin_once(timeout_sec=0.05)
+    # Give late subscriptions (status, lockstep manifest) a moment to match.
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        sim.publish_clock(0)
+        executor.spin_once(timeout_sec=0.05)
+
+
+def run_lockstep(executor, sim: SimulatorNode, on_step=None) -> None:
+    """Fly the mission step by step; every step waits for every controller's command."""
+    while not sim.finished:
+        sim.publish_step(lockstep=True)
+        fut = sim.commands_future()
+        executor.spin_until_future_complete(fut, timeout_sec=sim.command_timeout)
+        if not fut.done():
+            raise SimulationError(
+                f"no command stamped t = {sim.mission_time:.2f} s from {', '.join(sim.missing_commands())} within "
+                f"{sim.command_timeout:g} s; is its controller running with lockstep: true?")
+        if sim.k == sim.steps:
+            sim.k += 1
+            break
+        sim.advance()
+        if on_step is not None:
+            on_step(sim)
+
+
+def run_realtime(executor, sim: SimulatorNode, on_step=None) -> None:
+    """Fly the mission paced by the wall clock (``sim.rate`` times real time); no waiting for commands."""
+    period = sim.dt_ns * 1e-9 / sim.rate
+    start = time.monotonic()
+    while not sim.finished:
+        sim.publish_step(lockstep=False)
+        step = sim.k
+        if step == sim.steps:
+            sim.k += 1
+            break
+        sim.advance()
+        deadline = start + (step + 1) * period
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            executor.spin_once(timeout_sec=remaining)
+        if on_step is not None:
+            on_step(sim)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args if args is not None else sys.argv)
+    code = 0
+    node = None
+    try:
+        node = SimulatorNode()
+        ex = rclpy.executors.SingleThreadedExecutor()
+        ex.add_node(node)
+        wait_for_graph(ex, node)
+        node.publish_status(note="started")
+        every = max(1, int(round(node.sc.controller.rate_hz)))  # a status once per simulated second
+
+        def progress(sim: SimulatorNode) -> None:
+            if sim.k % every == 0:
+                sim.publish_status()
+
+        (run_lockstep if node.mode == "lockstep" else run_realtime)(ex, node, on_step=progress)
+        node.publish_status(finished=True)
+        # Let subscribers take the last messages before the publishers go away; under a bringup,
+        # stay until it stops us (it knows when it has everything).
+        linger = time.monotonic() + 1.0
+        while not node.get_parameter("exit_when_done").value or time.monotonic() < linger:
+            ex.spin_once(timeout_sec=0.5)
+            if time.monotonic() > linger:
+                node.publish_status(finished=True)
+                linger = time.monotonic() + 1.0
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    except SimulationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 1
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        code = 130
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
