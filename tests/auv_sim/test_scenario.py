@@ -70,3 +70,15 @@ def test_yaml_is_loaded_safely(tmp_path):
 
 def test_default_config_file_exists():
     assert DEFAULT_CONFIG.exists()
+
+
+def test_committed_ros_parameter_file_is_generated_from_the_default_scenario():
+    import subprocess
+    import sys
+
+    from auv_sim.scenario import REPO
+
+    r = subprocess.run([sys.executable, "-m", "auv_sim.rosparams", "config/seabed_scan.yaml"], cwd=REPO,
+                       capture_output=True, text=True, check=True)
+    assert r.stdout == (REPO / "config" / "seabed_scan.params.yaml").read_text(), \
+        "regenerate: python -m auv_sim.rosparams config/seabed_scan.yaml > config/seabed_scan.params.yaml"

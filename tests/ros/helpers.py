@@ -1,0 +1,49 @@
+"""Launch-free ROS test helpers: a fresh context on a private domain per test, in-process nodes."""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from auv_formation.params import flatten
+from auv_sim.bringup import acquire_domain
+
+
+@contextmanager
+def ros_context():
+    """(context, executor, domain) on a domain no other test or bringup on this machine is using."""
+    lock = acquire_domain()
+    ctx = Context()
+    rclpy.init(args=[], context=ctx, domain_id=lock.domain)
+    ex = SingleThreadedExecutor(context=ctx)
+    try:
+        yield ctx, ex, lock.domain
+    finally:
+        ex.shutdown()
+        rclpy.shutdown(context=ctx)
+        lock.release()
+
+
+def overrides(params: dict) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in flatten(params).items()]
+
+
+def controller_overrides(params: dict, i: int) -> list[Parameter]:
+    """Parameter overrides of vehicle i's controller from a generated parameter file (dict)."""
+    d = dict(flatten(params["/**"]["ros__parameters"]))
+    d.update(flatten(params[f"/auv{i}/controller"]["ros__parameters"]))
+    return [Parameter(k, value=v) for k, v in d.items()]
+
+
+def spin_until(ex, condition, timeout_s: float = 10.0, step_s: float = 0.02) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if condition():
+            return True
+        ex.spin_once(timeout_sec=step_s)
+    return condition()

@@ -1,0 +1,143 @@
+"""python -m auv_sim.bringup: separate processes, private domains, clean shutdown."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from auv_sim.scenario import load_scenario
+from auv_sim.study import run_study
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def bringup(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "auv_sim.bringup", "--no-figures", *args], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def wait_for_line(proc, text: str, timeout_s: float) -> str:
+    """Read stdout (in a thread) until a line contains ``text``; returns what was read."""
+    import queue
+    import threading
+
+    lines: "queue.Queue[str]" = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
+    seen = ""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        try:
+            seen += lines.get(timeout=0.2)
+        except queue.Empty:
+            if proc.poll() is not None:
+                break
+            continue
+        if text in seen:
+            return seen
+    raise AssertionError(f"{text!r} not printed; got:\n{seen}")
+
+
+def test_default_bringup_meets_the_specification_and_agrees_with_the_study(tmp_path):
+    out = tmp_path / "run"
+    p = bringup("--out", str(out), "--json")
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr + stdout[-2000:]
+    m = json.loads(stdout.strip().splitlines()[-1])
+    assert m == json.loads((out / "metrics.json").read_text())
+    assert m["funnel_violations"] == 0
+    assert m["max_abs_edge_error_after_settle_m"] < 0.1
+    assert m["min_pair_distance_m"] > 0.4
+    assert m["processes"] == 6 and m["mode"] == "lockstep"
+    assert m["realtime_factor"] > 1.0, "lockstep must fly the mission faster than real time"
+    assert m["samples"] == 150 * 25 + 1
+    ms, _ = run_study(load_scenario())
+    for key in ("max_abs_edge_error_after_settle_m", "min_pair_distance_m", "min_edge_distance_m",
+                "max_edge_distance_m", "leader_tracking_rms_m", "max_thrust_n"):
+        assert m[key] == pytest.approx(ms[key], rel=0.10), key
+    assert "ROS_DOMAIN_ID=" in stdout.splitlines()[0]
+
+
+def test_two_bringups_at_once_do_not_see_each_other(tmp_path):
+    a = bringup("--out", str(tmp_path / "a"), "--duration", "8")
+    b = bringup("--out", str(tmp_path / "b"), "--duration", "8")
+    for p in (a, b):
+        out, err = p.communicate(timeout=300)
+        assert p.returncode in (0, 1), err + out
+        assert "specification" in out
+    ma = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    mb = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    assert ma["domain_id"] != mb["domain_id"]
+    expected = ["/auv0/controller", "/auv1/controller", "/auv2/controller", "/auv3/controller", "/auv4/controller",
+                "/monitor", "/simulator"]
+    assert ma["graph_nodes"] == expected and mb["graph_nodes"] == expected
+    assert ma["funnel_violations"] == mb["funnel_violations"] == 0
+    assert ma["samples"] == mb["samples"] == 8 * 25 + 1
+
+
+def test_realtime_mode_keeps_sim_time_with_the_wall_clock(tmp_path):
+    p = bringup("--out", str(tmp_path / "rt"), "--duration", "10", "--realtime", "--rate", "1.0")
+    out, err = p.communicate(timeout=300)
+    assert p.returncode in (0, 1), err + out
+    m = json.loads((tmp_path / "rt" / "metrics.json").read_text())
+    assert m["mode"] == "realtime"
+    assert abs(m["sim_realtime_factor"] / 1.0 - 1.0) < 0.02
+    assert m["funnel_violations"] == 0
+
+
+def test_ctrl_c_stops_every_process_it_started(tmp_path):
+    out = tmp_path / "int"
+    p = bringup("--out", str(out), "--duration", "300")
+    wait_for_line(p, "flying the mission", 120)
+    pids = json.loads((out / "pids.json").read_text())
+    assert len(pids) == 6 and all(alive(pid) for pid in pids.values())
+    time.sleep(2.0)
+    p.send_signal(signal.SIGINT)
+    p.wait(timeout=60)
+    assert p.returncode == 130
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(alive(pid) for pid in pids.values()):
+        time.sleep(0.1)
+    assert not [name for name, pid in pids.items() if alive(pid)]
+
+
+def test_a_dead_controller_fails_the_mission_and_is_named(tmp_path):
+    out = tmp_path / "dead"
+    p = bringup("--out", str(out), "--duration", "300")
+    wait_for_line(p, "flying the mission", 120)
+    pids = json.loads((out / "pids.json").read_text())
+    os.kill(pids["auv2"], signal.SIGKILL)
+    p.wait(timeout=60)
+    stderr = p.stderr.read()
+    assert p.returncode == 1
+    assert "auv2 exited with code -9" in stderr
+    assert not [name for name, pid in pids.items() if alive(pid)]
+
+
+def test_bad_config_exits_2_without_starting_anything(tmp_path):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("name: bad\nduration_s: 10\nfleet: {edges: [[0, 1]]}\n")
+    p = bringup("--config", str(cfg), "--out", str(tmp_path / "x"))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2
+    assert err.strip().startswith("error: fleet.edges on the desired formation: not infinitesimally rigid")
+    assert "Traceback" not in err
+    assert not (tmp_path / "x").exists()

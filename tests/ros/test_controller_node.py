@@ -1,0 +1,185 @@
+"""The controller node alone, driven by fake sensor messages published from the test."""
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, TwistWithCovarianceStamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure, Imu
+
+from auv_formation.control import FormationController, Measurements
+from auv_formation.controller import FormationControllerNode
+from auv_formation.errors import ConfigError
+from auv_formation.ros import (COMMAND_QOS, RECORD_QOS, SENSOR_QOS, Topics, body_frame, depth_to_pressure, to_ns,
+                               to_time, yaw_to_quaternion)
+from auv_sim.rosparams import ros_parameters
+from auv_sim.scenario import load_scenario
+
+from .helpers import controller_overrides, ros_context, spin_until
+
+pytestmark = pytest.mark.ros
+
+SC = load_scenario()
+FOLLOWER = 1  # neighbours auv0, auv2, auv4
+
+
+class FakeSensors:
+    """Publishes one vehicle's sensor topics and /clock, and collects its commands and status."""
+
+    def __init__(self, ctx, name: str, neighbours: list[str]):
+        import rclpy
+
+        self.node = rclpy.create_node("fake_sensors", context=ctx)
+        tp = Topics(name)
+        self.frame = body_frame(name)
+        self.tp = tp
+        self.clock = self.node.create_publisher(Clock, "/clock", 10)
+        self.nb = {o: self.node.create_publisher(PointStamped, tp.neighbour(o), SENSOR_QOS) for o in neighbours}
+        self.dvl = self.node.create_publisher(TwistWithCovarianceStamped, tp.dvl, SENSOR_QOS)
+        self.imu = self.node.create_publisher(Imu, tp.imu, SENSOR_QOS)
+        self.pressure = self.node.create_publisher(FluidPressure, tp.pressure, SENSOR_QOS)
+        self.manifest = self.node.create_publisher(DiagnosticArray, tp.lockstep, SENSOR_QOS)
+        self.commands: list[WrenchStamped] = []
+        self.status: list[DiagnosticArray] = []
+        self.node.create_subscription(WrenchStamped, tp.thrust, self.commands.append, COMMAND_QOS)
+        self.node.create_subscription(DiagnosticArray, tp.status, self.status.append, RECORD_QOS)
+        self.sent: dict[str, int] = {}
+
+    def _pub(self, pub, msg):
+        pub.publish(msg)
+        self.sent[pub.topic_name] = self.sent.get(pub.topic_name, 0) + 1
+
+    def publish(self, ns: int, rel: dict[str, tuple], nu=(0.0, 0.0, 0.0, 0.0), psi=0.0, depth=10.0, frame=None):
+        stamp = to_time(ns)
+        for other, r in rel.items():
+            m = PointStamped()
+            m.header.stamp, m.header.frame_id = stamp, frame or self.frame
+            m.point.x, m.point.y, m.point.z = r
+            self._pub(self.nb[other], m)
+        d = TwistWithCovarianceStamped()
+        d.header.stamp, d.header.frame_id = stamp, self.frame
+        d.twist.twist.linear.x, d.twist.twist.linear.y, d.twist.twist.linear.z = nu[:3]
+        self._pub(self.dvl, d)
+        i = Imu()
+        i.header.stamp, i.header.frame_id = stamp, self.frame
+        i.orientation.x, i.orientation.y, i.orientation.z, i.orientation.w = yaw_to_quaternion(psi)
+        i.angular_velocity.z = nu[3]
+        self._pub(self.imu, i)
+        p = FluidPressure()
+        p.header.stamp, p.header.frame_id = stamp, self.frame
+        p.fluid_pressure = depth_to_pressure(depth)
+        self._pub(self.pressure, p)
+
+    def publish_manifest(self, ns: int):
+        arr = DiagnosticArray()
+        arr.header.stamp = to_time(ns)
+        arr.status = [DiagnosticStatus(values=[KeyValue(key=k, value=str(v)) for k, v in self.sent.items()])]
+        self.manifest.publish(arr)
+
+    def tick(self, ns: int):
+        self.clock.publish(Clock(clock=to_time(ns)))
+
+
+def make_controller(ctx, ex, lockstep=False, extra=None):
+    params = ros_parameters(SC, lockstep=lockstep)
+    ov = controller_overrides(params, FOLLOWER)
+    if extra:
+        from rclpy.parameter import Parameter
+        ov += [Parameter(k, value=v) for k, v in extra.items()]
+    node = FormationControllerNode(context=ctx, namespace=f"/auv{FOLLOWER}", parameter_overrides=ov)
+    ex.add_node(node)
+    return node
+
+
+REL = {"auv0": (-0.5, 0.55, 0.0), "auv2": (0.0, 1.05, 0.02), "auv4": (-1.02, 0.0, 0.0)}
+
+
+def expected_tau(node, t, rel, nu, psi, depth, steps_before=0):
+    """The core law with the node's own parameters, for the same measurements."""
+    core = FormationController(node.spec, np.zeros(3, dtype=int), node.core.funnel.d_star, np.array([False]))
+    m = Measurements(rel=np.array([rel[o] for o in node.neighbours]), nu=np.array([nu]), depth=np.array([depth]),
+                     heading=np.array([psi]), position=np.full((1, 3), math.nan))
+    tau, _ = core.step(t, m)
+    return tau[0]
+
+
+def test_controller_computes_the_core_law_from_its_own_sensor_topics():
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex)
+        fake = FakeSensors(ctx, node.name, node.neighbours)
+        ex.add_node(fake.node)
+        assert spin_until(ex, lambda: fake.dvl.get_subscription_count() > 0 and fake.node.count_subscribers("/clock") > 0)
+        start = node.mission_start_ns
+        # Before any sensor data: a zero command and a WARN status that says what is missing.
+        fake.tick(start)
+        assert spin_until(ex, lambda: len(fake.status) > 0)
+        st = fake.status[-1].status[0]
+        assert st.level == DiagnosticStatus.WARN and "waiting for" in st.message
+        assert fake.commands[-1].wrench.force.x == 0.0
+        nu, psi, depth = (0.05, -0.02, 0.0, 0.01), 0.3, 10.2
+        fake.publish(start + 40_000_000, REL, nu, psi, depth)
+        spin_until(ex, lambda: False, 0.3)
+        n0 = len(fake.commands)
+        fake.tick(start + 40_000_000)
+        assert spin_until(ex, lambda: len(fake.commands) > n0)
+        cmd = fake.commands[-1]
+        assert to_ns(cmd.header.stamp) == start + 40_000_000
+        assert cmd.header.frame_id == "auv1/base_link_frd"
+        got = [cmd.wrench.force.x, cmd.wrench.force.y, cmd.wrench.force.z, cmd.wrench.torque.z]
+        np.testing.assert_allclose(got, expected_tau(node, 0.04, REL, nu, psi, depth), rtol=1e-9, atol=1e-12)
+        assert spin_until(ex, lambda: any(to_ns(a.header.stamp) == start + 40_000_000 for a in fake.status))
+        arr = next(a for a in fake.status if to_ns(a.header.stamp) == start + 40_000_000)
+        values = {kv.key: kv.value for kv in arr.status[0].values}
+        e0 = math.hypot(*REL["auv0"][:2]) - math.sqrt(0.5)
+        assert float(values["e.auv0"]) == pytest.approx(e0)
+        assert float(values["rho_lo.auv0"]) > 0 and float(values["rho_hi.auv0"]) > 0
+        assert values["breach"] == "false"
+
+
+def test_controller_rejects_wrong_frames_and_non_finite_values_and_counts_them():
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex)
+        fake = FakeSensors(ctx, node.name, node.neighbours)
+        ex.add_node(fake.node)
+        assert spin_until(ex, lambda: fake.dvl.get_subscription_count() > 0)
+        fake.publish(node.mission_start_ns, REL, frame="map_ned")           # 3 neighbour messages in the wrong frame
+        fake.publish(node.mission_start_ns, {"auv0": (math.nan, 0.0, 0.0)})  # one NaN
+        assert spin_until(ex, lambda: node.rejected >= 4)
+        assert node.rejected == 4
+        assert not node._rel_seen.any()
+
+
+def test_lockstep_controller_waits_for_every_announced_message_whatever_the_order():
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex, lockstep=True)
+        fake = FakeSensors(ctx, node.name, node.neighbours)
+        ex.add_node(fake.node)
+        assert spin_until(ex, lambda: fake.manifest.get_subscription_count() > 0 and fake.dvl.get_subscription_count() > 0)
+        ns = node.mission_start_ns
+        # Announce a step whose messages are still to come: no command yet.
+        fake.sent = {fake.tp.neighbour(o): 1 for o in node.neighbours}
+        fake.sent.update({fake.tp.dvl: 1, fake.tp.imu: 1, fake.tp.pressure: 1})
+        fake.publish_manifest(ns)
+        spin_until(ex, lambda: False, 0.5)
+        assert fake.commands == []
+        fake.sent = {}
+        fake.publish(ns, REL, (0.0, 0.0, 0.0, 0.0), 0.0, 10.0)
+        assert spin_until(ex, lambda: len(fake.commands) == 1)
+        assert to_ns(fake.commands[0].header.stamp) == ns
+        got = [fake.commands[0].wrench.force.x, fake.commands[0].wrench.force.y]
+        np.testing.assert_allclose(got, expected_tau(node, 0.0, REL, (0, 0, 0, 0), 0.0, 10.0)[:2], rtol=1e-9)
+
+
+@pytest.mark.parametrize("extra, message", [
+    ({"neighbours": ["auv0", "auv2"]}, "desired_distances_m has 3 values for 2 neighbours"),
+    ({"gains.k_E": -1.0}, "gains.k_E = -1: must be > 0"),
+    ({"gains.k_E": "big"}, "gains.k_E: must be a number"),
+    ({"sensor_qos": "fast"}, "sensor_qos = 'fast'"),
+    ({"trajectory.kind": "spiral"}, "trajectory.kind: 'spiral' is not one of"),
+])
+def test_bad_parameters_are_refused_with_the_field(extra, message):
+    with ros_context() as (ctx, ex, _):
+        with pytest.raises(ConfigError, match=message):
+            make_controller(ctx, ex, extra=extra)

@@ -1,0 +1,53 @@
+"""The whole fleet (simulator plus five controllers) in one test process, one executor, no launch."""
+
+import time
+
+import numpy as np
+import pytest
+
+from auv_formation.controller import FormationControllerNode
+from auv_sim.live import MonitorNode
+from auv_sim.metrics import compute_metrics
+from auv_sim.rosparams import ros_parameters
+from auv_sim.scenario import load_scenario
+from auv_sim.simulator import SimulatorNode, run_lockstep, wait_for_graph
+from auv_sim.study import run_study
+
+from .helpers import controller_overrides, overrides, ros_context, spin_until
+
+pytestmark = pytest.mark.ros
+
+
+def test_whole_fleet_in_one_process_meets_the_specification_and_matches_the_study():
+    sc = load_scenario(None, {"duration_s": 45})
+    params = ros_parameters(sc, lockstep=True)
+    with ros_context() as (ctx, ex, _):
+        sim = SimulatorNode(scenario=sc, context=ctx,
+                            parameter_overrides=overrides({"use_sim_time": True, **params["/simulator"]["ros__parameters"]}))
+        ctrls = [FormationControllerNode(context=ctx, namespace=f"/auv{i}", parameter_overrides=controller_overrides(params, i))
+                 for i in range(sc.n)]
+        mon = MonitorNode(sc.n, context=ctx)
+        for node in (sim, *ctrls, mon):
+            ex.add_node(node)
+        wait_for_graph(ex, sim)
+        t0 = time.monotonic()
+        run_lockstep(ex, sim)
+        wall = time.monotonic() - t0
+        sim.publish_status(finished=True)
+        assert spin_until(ex, mon.complete, 10.0)
+        rec = mon.builder().build()
+        for node in (sim, *ctrls, mon):
+            node.destroy_node()
+    f = sc.controller.funnel
+    m = compute_metrics(rec, sc.settle_time, wall_time=wall, safety_distance=f.safety_distance,
+                        sensing_range=f.sensing_range, steady_state_error=f.steady_state_error)
+    assert len(rec.t) == 45 * 25 + 1
+    assert m["funnel_violations"] == 0
+    assert m["max_abs_edge_error_after_settle_m"] < 0.1
+    assert m["min_pair_distance_m"] > 0.4
+    assert m["spec"]["passed"]
+    # Same core, same seed, deterministic lockstep: the ROS run reproduces the study.
+    ms, rs = run_study(sc)
+    np.testing.assert_allclose(rec.position, rs.position, atol=1e-9)
+    for key in ("max_abs_edge_error_after_settle_m", "min_pair_distance_m", "leader_tracking_rms_m", "max_thrust_n"):
+        assert m[key] == pytest.approx(ms[key], rel=1e-6)
