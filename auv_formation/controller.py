@@ -95,6 +95,7 @@ class FormationControllerNode(Node):
         self.steps = 0
         self._last_ref = None
         self._status_count = 0
+        self._thrust_count = 0
         self._static_every = max(1, int(round(self.spec.rate_hz)))
         self._received: dict[str, int] = {}
         self._pending: tuple[int, dict[str, int]] | None = None
@@ -264,21 +265,23 @@ class FormationControllerNode(Node):
         w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = float(tau[0]), float(tau[1]), float(tau[2])
         w.wrench.torque.z = float(tau[3])
         self.thrust_pub.publish(w)
+        self._thrust_count += 1
         self.status_pub.publish(self._status(stamp, tau, st, note, level, t))
 
     def _status(self, stamp, tau, st, note, level, t) -> DiagnosticArray:
         """Per step: time, command, each edge's error and funnel, velocity errors and funnels, breach,
         counters (the leader adds its reference); about once a second, and first, also the static
         configuration (vehicle, leader, funnel specification, desired distances)."""
+        self._status_count += 1
         values = [("t", t), ("tau.x", tau[0]), ("tau.y", tau[1]), ("tau.z", tau[2]), ("tau.n", tau[3]),
-                  ("steps", self.steps), ("rejected_messages", self.rejected)]
-        if self._status_count % self._static_every == 0:
+                  ("steps", self.steps), ("rejected_messages", self.rejected),
+                  ("published.thrust", self._thrust_count), ("published.status", self._status_count)]
+        if (self._status_count - 1) % self._static_every == 0:
             f = self.spec.funnel
             values += [("vehicle", self.name), ("leader", self.is_leader), ("dims", self.spec.dims),
                        ("safety_distance_m", f.safety_distance), ("sensing_range_m", f.sensing_range),
                        ("steady_state_error_m", f.steady_state_error), ("decay_rate_per_s", f.decay_rate)]
             values += [(f"d_star.{other}", self.core.funnel.d_star[k]) for k, other in enumerate(self.neighbours)]
-        self._status_count += 1
         breaches = []
         if st is not None:
             inside = st.edge_inside

@@ -22,6 +22,7 @@ class MonitorNode(Node):
     def __init__(self, n: int, **kwargs) -> None:
         super().__init__("monitor", **kwargs)
         self.raw: dict[str, list[bytes]] = {}
+        self.subs: dict = {}
         self.kind: dict[str, tuple[str, type]] = {}
         self.sim_status: dict[str, str] = {}
         self.names = [vehicle_name(i) for i in range(n)]
@@ -34,7 +35,11 @@ class MonitorNode(Node):
     def _subscribe(self, name: str, topic: str, msg_type: type) -> None:
         store = self.raw.setdefault(topic, [])
         self.kind[topic] = (name, msg_type)
-        self.create_subscription(msg_type, topic, store.append, RECORD_QOS, raw=True)
+        self.subs[topic] = self.create_subscription(msg_type, topic, store.append, RECORD_QOS, raw=True)
+
+    def matched(self, topics: list[str]) -> bool:
+        """Whether our subscriptions to ``topics`` are matched to at least one publisher each."""
+        return all(self.subs[t].get_publisher_count() > 0 for t in topics)
 
     @property
     def received(self) -> dict[str, int]:

@@ -68,6 +68,7 @@ PARAMETERS = {
     "wait_for_ground_truth_subscribers": (False, "do not start until every ground-truth topic has a subscriber "
                                                  "(a monitor or recorder that must not miss the start)"),
     "exit_when_done": (True, "exit after the mission; false: keep publishing the final status until stopped"),
+    "wait_for_node": ("", "do not start until this node (e.g. recorder) subscribes to every topic of the fleet"),
 }
 
 
@@ -124,6 +125,7 @@ class SimulatorNode(Node):
         self.marker_pub = self._publisher(MarkerArray, MARKERS_TOPIC, RECORD_QOS)
         self.status_pub = self._publisher(DiagnosticArray, SIM_STATUS_TOPIC, RECORD_QOS)
         self.pubs = []
+        self.thrust_subs = []
         for i, tp in enumerate(self.topics):
             p = {"dvl": self._publisher(TwistWithCovarianceStamped, tp.dvl, SENSOR_QOS),
                  "imu": self._publisher(Imu, tp.imu, SENSOR_QOS),
@@ -133,7 +135,7 @@ class SimulatorNode(Node):
             if i == sc.leader:
                 p["usbl"] = self._publisher(PointStamped, tp.usbl, SENSOR_QOS)
             self.pubs.append(p)
-            self.create_subscription(WrenchStamped, tp.thrust, self._on_thrust(i), COMMAND_QOS)
+            self.thrust_subs.append(self.create_subscription(WrenchStamped, tp.thrust, self._on_thrust(i), COMMAND_QOS))
         self.neighbour_pubs = [self._publisher(PointStamped, self.topics[o].neighbour(self.names[j]), SENSOR_QOS)
                                for o, j in zip(self.owner, self.other)]
         self.sensor_topics = [self._sensor_topics(i) for i in range(sc.n)]
@@ -370,32 +372,73 @@ class SimulatorNode(Node):
         self.k += 1
 
     def graph_ready(self) -> bool:
-        """Every controller is up: its thrust publisher is matched and it subscribes to its sensors."""
+        """Every controller is up and matched: it subscribes to each of its sensor topics (and the
+        lockstep manifest), each of those subscriptions is matched to our publisher, and its thrust
+        publisher is matched to our subscription; optionally a watcher (recorder) sees every topic."""
         need_gt = bool(self._param("wait_for_ground_truth_subscribers"))
+        watcher = self._param("wait_for_node")
         for i in range(self.n):
-            if self.count_publishers(self.topics[i].thrust) < 1:
+            ns = f"/{self.names[i]}"
+            if self.thrust_subs[i].get_publisher_count() < 1:
                 return False
-            if self.pubs[i]["imu"].get_subscription_count() < 1 or self.pubs[i]["dvl"].get_subscription_count() < 1:
-                return False
+            keys = ("dvl", "imu", "pressure", "usbl") + (("lockstep",) if self.mode == "lockstep" else ())
+            pubs = [self.pubs[i][k] for k in keys if k in self.pubs[i]]
+            pubs += [p for h, p in enumerate(self.neighbour_pubs) if self.owner[h] == i]
+            for pub in pubs:
+                infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+                if not any(x.node_name == "controller" and x.node_namespace == ns for x in infos):
+                    return False
+                if pub.get_subscription_count() < len(infos):   # discovered but not yet matched
+                    return False
             if need_gt and self.pubs[i]["gt"].get_subscription_count() < 1:
                 return False
-        return self.status_pub.get_subscription_count() > 0 if need_gt else True
+        if need_gt and self.status_pub.get_subscription_count() < 1:
+            return False
+        if watcher:
+            for topic in self.fleet_topics():
+                if not any(info.node_name == watcher for info in self.get_subscriptions_info_by_topic(topic)):
+                    return False
+        return True
+
+    def fleet_topics(self) -> dict[str, str]:
+        """Every topic of the mission (simulator's and controllers') with its type."""
+        return fleet_topics(self.sc)
+
+
+def fleet_topics(sc: Scenario) -> dict[str, str]:
+    """Every topic of a mission of ``sc`` with its type (``pkg/msg/Type``)."""
+    out = {"/clock": "rosgraph_msgs/msg/Clock", CURRENT_TOPIC: "geometry_msgs/msg/Vector3Stamped",
+           MARKERS_TOPIC: "visualization_msgs/msg/MarkerArray", SIM_STATUS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray"}
+    g = sc.formation.graph
+    for i in range(sc.n):
+        tp = Topics(vehicle_name(i))
+        for j in g.neighbours(i):
+            out[tp.neighbour(vehicle_name(j))] = "geometry_msgs/msg/PointStamped"
+        out.update({tp.dvl: "geometry_msgs/msg/TwistWithCovarianceStamped", tp.imu: "sensor_msgs/msg/Imu",
+                    tp.pressure: "sensor_msgs/msg/FluidPressure", tp.ground_truth: "nav_msgs/msg/Odometry",
+                    tp.lockstep: "diagnostic_msgs/msg/DiagnosticArray", tp.thrust: "geometry_msgs/msg/WrenchStamped",
+                    tp.status: "diagnostic_msgs/msg/DiagnosticArray"})
+        if i == sc.leader:
+            out[tp.usbl] = "geometry_msgs/msg/PointStamped"
+    return out
 
 
 # ----------------------------------------------------------------------------- drivers
 def wait_for_graph(executor, sim: SimulatorNode, timeout_s: float = 60.0) -> None:
-    """Publish /clock at the start time until every controller is connected."""
+    """Spin until every controller (and a required watcher, e.g. the recorder) is connected.
+
+    No /clock is published before the mission: every message the simulator
+    publishes belongs to the mission and is counted.
+    """
     deadline = time.monotonic() + timeout_s
     while not sim.graph_ready():
         if time.monotonic() > deadline:
             missing = [nm for i, nm in enumerate(sim.names) if sim.count_publishers(sim.topics[i].thrust) < 1]
             raise SimulationError(f"controllers not connected after {timeout_s:g} s: {', '.join(missing) or 'sensors'}")
-        sim.publish_clock(0)
         executor.spin_once(timeout_sec=0.05)
     # Give late subscriptions (status, lockstep manifest) a moment to match.
     end = time.monotonic() + 0.3
     while time.monotonic() < end:
-        sim.publish_clock(0)
         executor.spin_once(timeout_sec=0.05)
 
 

@@ -19,6 +19,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def bringup(*args, **kw):
+    """A bringup subprocess; it records into a bag only when the test names one (--bag)."""
+    if "--bag" not in args:
+        args = ("--no-bag", *args)
     return subprocess.Popen([sys.executable, "-m", "auv_sim.bringup", "--no-figures", *args], cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 

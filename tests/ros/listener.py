@@ -1,0 +1,31 @@
+"""A subscriber in its own process (for replay tests): records arrival times, stamps and its sim clock."""
+
+import json
+import sys
+import time
+
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from auv_formation.ros import RECORD_QOS, to_ns
+
+
+def main() -> None:
+    topic, seconds, out = sys.argv[1], float(sys.argv[2]), sys.argv[3]
+    rclpy.init()
+    node = Node("listener", parameter_overrides=[Parameter("use_sim_time", value=True)])
+    got = []
+    node.create_subscription(Odometry, topic, lambda m: got.append(
+        (time.monotonic(), to_ns(m.header.stamp), node.get_clock().now().nanoseconds)), RECORD_QOS)
+    print("ready", flush=True)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    with open(out, "w") as f:
+        json.dump(got, f)
+
+
+if __name__ == "__main__":
+    main()
