@@ -65,11 +65,20 @@ class Gains:
     """Velocity-law gain [N m/s] (paper: 100)."""
     k_I: float = 1.5
     """Followers' integral gain on their distance-law velocity [1/s] (0: the paper's law exactly)."""
+    k_C: float = 0.0
+    """Followers' gain on the mean relative velocity of their neighbours (needs the filter's estimate;
+    0: off). It matches neighbours' motion before position errors build up, so the distance gain
+    can stay low enough for sensor latency."""
+    k_Vi: float = 0.0
+    """Integral gain of the velocity loop [N s/m per s] (0: the paper's law): the integral carries the
+    drag, so the proportional (funnel) part can stay soft enough for DVL latency."""
 
     def __post_init__(self) -> None:
         for name in ("k_E", "k_P", "k_V"):
             _finite(f"gains.{name}", getattr(self, name), positive=True)
         _finite("gains.k_I", self.k_I, nonneg=True)
+        _finite("gains.k_C", self.k_C, nonneg=True)
+        _finite("gains.k_Vi", self.k_Vi, nonneg=True)
 
 
 @dataclass(frozen=True)
@@ -181,6 +190,38 @@ class FunnelSpec:
 
 
 @dataclass(frozen=True)
+class ConditionerSpec:
+    """How measurements are validated, held and filtered (controller parameters ``measurements.*``)."""
+
+    filter: bool = False
+    """Smooth relative positions with an alpha-beta filter (for noisy sensors)."""
+    alpha: float = 0.3
+    """Alpha-beta position gain per update (0 < alpha <= 1; beta = alpha^2 / (2 - alpha))."""
+    neighbour_timeout_s: float = 1.0
+    dvl_timeout_s: float = 1.0
+    imu_timeout_s: float = 0.5
+    depth_timeout_s: float = 1.0
+    usbl_timeout_s: float = 2.0
+    max_future_s: float = 0.1
+    """Largest accepted lead of a stamp over the controller's clock [s]."""
+    max_prediction_s: float = 0.5
+    """Longest extrapolation of a filtered neighbour before it is held [s]."""
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "neighbour_timeout_s", "dvl_timeout_s", "imu_timeout_s", "depth_timeout_s",
+                     "usbl_timeout_s", "max_future_s", "max_prediction_s"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+                raise ConfigError(f"measurements.{name} = {v!r}: must be a number > 0")
+        if self.alpha > 1:
+            raise ConfigError(f"measurements.alpha = {self.alpha}: must be in (0, 1]")
+
+    @property
+    def beta(self) -> float:
+        return self.alpha * self.alpha / (2.0 - self.alpha)
+
+
+@dataclass(frozen=True)
 class ControllerSpec:
     """Everything a vehicle's controller needs besides its neighbour list."""
 
@@ -194,6 +235,7 @@ class ControllerSpec:
     yaw: YawSpec = field(default_factory=YawSpec)
     depth: DepthSpec = field(default_factory=DepthSpec)
     limits: Limits = field(default_factory=Limits)
+    measurements: ConditionerSpec = field(default_factory=ConditionerSpec)
 
     def __post_init__(self) -> None:
         if self.dims not in (2, 3):
@@ -278,13 +320,15 @@ def leader_velocity(p: np.ndarray, p_d: np.ndarray, v_ref: np.ndarray, k_P: floa
     return world
 
 
+def _norm(v: np.ndarray) -> np.ndarray:
+    if v.shape[-1] == 2:
+        return np.hypot(v[..., 0], v[..., 1])
+    return np.sqrt(np.einsum("...i,...i->...", v, v))
+
+
 def limit_norm(v: np.ndarray, limit: float) -> np.ndarray:
     """v scaled down (direction kept) to norm <= limit along the last axis."""
-    if v.shape[-1] == 2:
-        norm = np.hypot(v[..., 0], v[..., 1])
-    else:
-        norm = np.sqrt(np.einsum("...i,...i->...", v, v))
-    return v * (limit / np.fmax(norm, limit))[..., None]
+    return v * (limit / np.fmax(_norm(v), limit))[..., None]
 
 
 def velocity_force(v_err: np.ndarray, rho_v: np.ndarray, k_V: float) -> np.ndarray:
@@ -350,6 +394,8 @@ class Measurements:
     """Absolute position (..., n, 3) [m, NED]; only the leader's row is used (USBL)."""
     rel_ok: np.ndarray | None = None
     """Usable neighbour measurements (..., H) bool; None means all."""
+    rel_rate: np.ndarray | None = None
+    """Estimated rate of each relative position (..., H, 3) [m/s, compass axes: north, east, down], if filtered."""
 
 
 class Status:
@@ -458,6 +504,9 @@ class FormationController:
         self.t_v0 = 0.0
         self.depth_integral = np.zeros(shape)
         self.velocity_integral = np.zeros(shape + (self._dims,))
+        self._saturated = np.zeros(shape, dtype=bool)
+        self.velocity_force_integral = np.zeros(shape + (self._dims,))
+        """Velocity-loop integral force (k_Vi) [N, body axes]."""
         """Followers' learned drift velocity [m/s, compass axes: north, east (, down)]."""
         self.last_t: float | None = None
 
@@ -469,8 +518,13 @@ class FormationController:
         decay = np.exp(-rate * np.maximum(np.asarray(t, dtype=float) - self.t_v0, 0.0))
         return self._rho_v_span * decay.reshape(decay.shape + (1,) * self._rho_v_span.ndim) + self._rho_v_inf
 
-    def step(self, t: float, m: Measurements) -> tuple[np.ndarray, Status]:
-        """Body forces and yaw torque (..., n, 4) [N, N m] for mission time ``t`` [s], and the status."""
+    def step(self, t: float, m: Measurements, health=None) -> tuple[np.ndarray, Status]:
+        """Body forces and yaw torque (..., n, 4) [N, N m] for mission time ``t`` [s], and the status.
+
+        ``health`` (an :class:`auv_formation.estimation.Health`) makes the command safe when a
+        stream is stale: the axes it cannot control are zeroed, a leader without USBL drops its
+        tracking term, and integrators freeze.
+        """
         spec = self.spec
         gains = spec.gains
         d = self._dims
@@ -484,20 +538,35 @@ class FormationController:
         compass = None
         if gains.k_I > 0.0:
             # Followers learn the formation's drift velocity (the leader has p_d_dot); see README, "Gains".
-            # Kept in compass axes so it does not turn with the vehicle when it yaws.
+            # Kept in compass axes so it does not turn with the vehicle when it yaws; frozen while the
+            # last command saturated (anti-windup) or the velocity is not measured.
             integ = rotate(v_d, heading)
-            integ *= (gains.k_I * dt) * self._followers
+            active = self._followers & ~self._saturated[..., None]
+            if health is not None:
+                active = active & (health.dvl_ok & health.imu_ok)[..., None]
+            integ *= (gains.k_I * dt) * active
             integ += self.velocity_integral
             np.fmax(integ, self._vmin, out=integ)
             self.velocity_integral = compass = np.fmin(integ, self._vmax, out=integ).copy()
+        if gains.k_C > 0.0 and m.rel_rate is not None:
+            # Match the neighbours' motion: mean relative velocity of the usable neighbours.
+            ok = np.ones(m.rel_rate.shape[:-1]) if m.rel_ok is None else m.rel_ok.astype(float)
+            count = np.fmax(ok @ self.S.T, 1.0)
+            match = (self.S @ (m.rel_rate[..., :d] * ok[..., None])) / count[..., None]
+            match *= gains.k_C * self._followers
+            compass = match if compass is None else compass + match
         li = self._li
         if li is not None:
             p_d, v_ref = self.reference(t)
             if compass is None:
                 compass = np.zeros(v_d.shape)
-            compass[..., li, :] = leader_velocity(m.position[..., li, :d], p_d[:d], v_ref[:d], gains.k_P)
+            track = leader_velocity(m.position[..., li, :d], p_d[:d], v_ref[:d], gains.k_P)
+            if health is not None:
+                track = track * health.usbl_ok[..., li, None]     # no fix: keep the formation only
+            compass[..., li, :] = track
         if compass is not None:
             v_d += rotate(compass, heading.conj())
+        speed_limited = _norm(v_d) > spec.limits.max_speed
         v_d = limit_norm(v_d, spec.limits.max_speed)
         nu = m.nu
         v_err = nu[..., :d] - v_d
@@ -510,10 +579,25 @@ class FormationController:
         rho_v = self.velocity_funnel(t)
         tau = np.empty(nu.shape)
         tau[..., :d] = velocity_force(v_err, rho_v, gains.k_V)
+        if gains.k_Vi > 0.0:
+            # Velocity PI: the integral learns the drag; frozen on saturated axes (anti-windup) and
+            # while the velocity is not measured.
+            active = np.abs(tau[..., :d]) < self._limits[:d]
+            if health is not None:
+                active = active & (health.dvl_ok & health.imu_ok)[..., None]
+            vi = self.velocity_force_integral - (gains.k_Vi * dt) * v_err * active
+            lim = self._limits[:d]
+            self.velocity_force_integral = np.fmin(np.fmax(vi, -lim), lim)
+            tau[..., :d] += self.velocity_force_integral
         if d == 2:
-            tau[..., 2], self.depth_integral = depth_pid(m.depth, nu[..., 2], self.depth_integral, dt, spec.depth)
+            integral = self.depth_integral
+            tau[..., 2], new_integral = depth_pid(m.depth, nu[..., 2], integral, dt, spec.depth)
+            self.depth_integral = new_integral if health is None else np.where(health.depth_ok, new_integral, integral)
         tau[..., 3] = yaw_torque(v_d, nu[..., 3], spec.yaw)
+        self._saturated = (np.abs(tau[..., 0]) >= self._limits[0]) | (np.abs(tau[..., 1]) >= self._limits[1]) | speed_limited
         saturate(tau, self._limits)
+        if health is not None:
+            tau *= health.axis_mask()
         return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, m.rel_ok)
 
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 from auv_formation.config import Section
-from auv_formation.control import (ControllerSpec, DepthSpec, FunnelSpec, Gains, Limits, VelocityFunnelSpec,
-                                   YawSpec)
+from auv_formation.control import (ConditionerSpec, ControllerSpec, DepthSpec, FunnelSpec, Gains, Limits,
+                                   VelocityFunnelSpec, YawSpec)
 from auv_formation.errors import ConfigError
 from auv_formation.trajectory import Circle, CompassBox, StraightLine, Trajectory
 
@@ -38,7 +38,9 @@ def controller_from_section(s: Section) -> ControllerSpec:
     gains = Gains(k_E=g.number("k_E", Gains.k_E, low=0, low_open=True),
                   k_P=g.number("k_P", Gains.k_P, low=0, low_open=True),
                   k_V=g.number("k_V", Gains.k_V, low=0, low_open=True),
-                  k_I=g.number("k_I", Gains.k_I, low=0))
+                  k_I=g.number("k_I", Gains.k_I, low=0),
+                  k_C=g.number("k_C", Gains.k_C, low=0),
+                  k_Vi=g.number("k_Vi", Gains.k_Vi, low=0))
     g.close()
     v = s.section("velocity_funnel")
     vd = VelocityFunnelSpec()
@@ -66,9 +68,21 @@ def controller_from_section(s: Section) -> ControllerSpec:
                     max_force=lim.numbers("max_force_n", list(ld.max_force), length=3, low=0, low_open=True, unit="N"),
                     max_torque=lim.number("max_torque_nm", ld.max_torque, low=0, low_open=True, unit="N m"))
     lim.close()
+    ms = s.section("measurements")
+    md = ConditionerSpec()
+    meas = ConditionerSpec(filter=ms.boolean("filter", md.filter),
+                           alpha=ms.number("alpha", md.alpha, low=0, low_open=True, high=1),
+                           neighbour_timeout_s=ms.number("neighbour_timeout_s", md.neighbour_timeout_s, low=0, low_open=True, unit="s"),
+                           dvl_timeout_s=ms.number("dvl_timeout_s", md.dvl_timeout_s, low=0, low_open=True, unit="s"),
+                           imu_timeout_s=ms.number("imu_timeout_s", md.imu_timeout_s, low=0, low_open=True, unit="s"),
+                           depth_timeout_s=ms.number("depth_timeout_s", md.depth_timeout_s, low=0, low_open=True, unit="s"),
+                           usbl_timeout_s=ms.number("usbl_timeout_s", md.usbl_timeout_s, low=0, low_open=True, unit="s"),
+                           max_future_s=ms.number("max_future_s", md.max_future_s, low=0, low_open=True, unit="s"),
+                           max_prediction_s=ms.number("max_prediction_s", md.max_prediction_s, low=0, low_open=True, unit="s"))
+    ms.close()
     s.close()
     return ControllerSpec(dims=dims, rate_hz=rate, funnel=funnel, gains=gains, velocity_funnel=vfun, yaw=yaw,
-                          depth=depth, limits=limits)
+                          depth=depth, limits=limits, measurements=meas)
 
 
 def trajectory_from_section(s: Section) -> Trajectory:

@@ -1,25 +1,34 @@
-"""The in-process simulation loop: LBV150 fleet + decentralized controllers, no ROS.
+"""The in-process simulation loop: LBV150 fleets + decentralized controllers, no ROS.
 
-A :class:`Simulation` advances a fleet with the control loop of the real
-system: at every control step each vehicle's sensors are sampled, its
-controller computes a command from those measurements only, and the plant
-integrates that command (zero-order hold) with fixed-step RK4 at the physics
-rate. Everything is vectorised over vehicles; the log is preallocated.
+A :class:`Simulation` advances a fleet, or a batch of independent runs of it
+(Monte Carlo: one array per quantity, no per-run or per-vehicle Python loop),
+with the control loop of the real system: at every control step each
+vehicle's sensors are sampled, its controller computes a command from those
+measurements only, the thrusters saturate it, and the plant integrates it
+(zero-order hold) with fixed-step RK4 at the physics rate.
+
+Sensors are ideal unless the scenario's ``sensors:`` section says otherwise;
+then they go through :class:`~auv_sim.sensors.SensorSuite` (noise, bias,
+latency, rate, dropout) and each controller's
+:class:`~auv_formation.estimation.MeasurementConditioner`, exactly as the ROS
+controller node does with its messages.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from itertools import combinations
 
 import numpy as np
 
 from auv_formation.control import FormationController
+from auv_formation.estimation import MeasurementConditioner
 from auv_sim.current import OceanCurrent
 from auv_sim.metrics import RunRecord
-from auv_sim.model import PlantArrays, dynamics_accel, ground_velocity, relative_velocity, rk4_step
+from auv_sim.model import LBV150Params, PlantArrays, dynamics_accel, ground_velocity, relative_velocity, rk4_step
 from auv_sim.scenario import Scenario
-from auv_sim.sensors import SensorModel
+from auv_sim.sensors import SensorModel, SensorSuite, feed
 
 
 @dataclass
@@ -46,7 +55,7 @@ class Log:
     v_d: np.ndarray
     """(K, n, dims) commanded body velocity [m/s, FRD]."""
     v_err: np.ndarray
-    """(K, n, dims) velocity errors [m/s, FRD]."""
+    """(K, n, dims) velocity errors, against the true velocity [m/s, FRD]."""
     rho_v: np.ndarray
     """(K, n, dims) velocity funnel widths [m/s]."""
     ctrl_e: np.ndarray
@@ -68,32 +77,90 @@ class Log:
                          v_err=self.v_err, rho_v=self.rho_v, current=self.current)
 
 
-class Simulation:
-    """A fleet under decentralized control; ``run()`` flies the scenario and returns the :class:`Log`."""
+@dataclass
+class BatchMetrics:
+    """Per-run metrics accumulated step by step (a batch keeps no time series)."""
 
-    def __init__(self, scenario: Scenario, x0: np.ndarray | None = None, current: OceanCurrent | None = None) -> None:
+    funnel_violations: np.ndarray
+    max_abs_edge_error_after_settle_m: np.ndarray
+    min_edge_distance_m: np.ndarray
+    max_edge_distance_m: np.ndarray
+    min_pair_distance_m: np.ndarray
+    leader_tracking_rms_m: np.ndarray
+    max_thrust_n: np.ndarray
+    settling_time_s: np.ndarray
+    """Time after which every edge stays within the steady-state error [s] (inf if never)."""
+    velocity_funnel_violations: np.ndarray
+    first_violation_s: np.ndarray
+    """nan when there was none."""
+    wall_time: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+class Simulation:
+    """A fleet, or ``runs`` independent fleets, under decentralized control.
+
+    ``run()`` returns a :class:`Log` (one run) or :class:`BatchMetrics` (a batch).
+    Per-run variation (initial states, currents, plants, sensor noise) comes from
+    ``seeds`` (one per run) and ``plant_perturbation`` (each Table 1 coefficient
+    scaled by up to +-that fraction, per vehicle).
+    """
+
+    def __init__(self, scenario: Scenario, x0: np.ndarray | None = None, current: OceanCurrent | None = None,
+                 runs: int | None = None, seeds: list[int] | None = None, plant_perturbation: float = 0.0) -> None:
         sc = self.sc = scenario
-        self.current = current if current is not None else OceanCurrent(sc.current, np.random.default_rng(sc.seed + 1))
-        start = sc.initial_state() if x0 is None else np.array(x0, dtype=float)
-        # Start at rest over ground: velocity relative to the water is minus the current.
-        water0 = self.current.velocity(0.0)[:2, None] * np.ones(sc.n)
+        self.runs = runs
+        B = () if runs is None else (runs,)
+        self.B = B
+        n = sc.n
+        seeds = list(seeds) if seeds is not None else ([sc.seed] if runs is None else [sc.seed + k for k in range(runs)])
+        if runs is not None and len(seeds) != runs:
+            raise ValueError("one seed per run")
+        self.seeds = seeds
+        if runs is None:
+            self.currents = [current if current is not None else OceanCurrent(sc.current, np.random.default_rng(seeds[0] + 1))]
+            start = sc.initial_state() if x0 is None else np.array(x0, dtype=float)
+            params: LBV150Params = sc.plant
+        else:
+            self.currents = [OceanCurrent(sc.current, np.random.default_rng(s + 1)) for s in seeds]
+            start = np.stack([sc.initial_state(np.random.default_rng(s)) for s in seeds], axis=1) if x0 is None else x0
+            params = sc.plant
+        if plant_perturbation:
+            params = sc.plant.perturbed(np.random.default_rng(seeds[0] + 2), plant_perturbation, B + (n,))
+        self.plant = PlantArrays(params, B + (n,))
+        water0 = self._water_table(np.array([0.0]))[0]
         self.x = start.copy()
         self.x[4:] = relative_velocity(start[3], start[4:], water0)
         g = sc.formation.graph
         self.owner, self.other, self.row = g.half_edges()
-        leader = np.zeros(sc.n, dtype=bool)
+        leader = np.zeros(n, dtype=bool)
         leader[sc.leader] = True
         self._ref = None
         self.controller = FormationController(sc.controller, self.owner, sc.formation.d_star()[self.row], leader,
-                                              reference=self._reference)
-        self.plant = PlantArrays(sc.plant, (sc.n,))
-        self.sensors = SensorModel(self.owner, self.other, sc.n, sc.controller.funnel.sensing_range)
+                                              reference=self._reference, batch_shape=B)
+        self.sensors = SensorModel(self.owner, self.other, n, sc.controller.funnel.sensing_range)
+        self.ideal = sc.sensors.ideal and not sc.controller.measurements.filter
+        if not self.ideal:
+            self.suite = SensorSuite(sc.sensors, self.sensors, n, sc.control_period,
+                                     np.random.default_rng(seeds[0] + 3), batch_shape=B)
+            self.conditioner = MeasurementConditioner(sc.controller.measurements, n, self.owner, batch_shape=B)
+        self.limits = sc.thrusters.limits().reshape((4,) + (1,) * (len(B) + 1)) * np.ones((4,) + B + (n,))
+        self.faults = [f for f in sc.faults if f.kind == "thrusters_off"]
 
     def _reference(self, t: float):
         k = self._k
         return self._ref[0][k], self._ref[1][k]
 
-    def run(self, duration: float | None = None) -> Log:
+    def _water_table(self, t: np.ndarray) -> np.ndarray:
+        """Water at times ``t`` (S,) for every run, shaped (S, 2, *B, n) [m/s]."""
+        n = self.sc.n
+        if self.runs is None:
+            w = self.currents[0].velocity(t)[:, :2]                          # (S, 2)
+            return np.ascontiguousarray(np.repeat(w[:, :, None], n, axis=2))
+        w = np.stack([c.velocity(t)[:, :2] for c in self.currents], axis=2)  # (S, 2, R)
+        return np.ascontiguousarray(np.repeat(w[..., None], n, axis=3))
+
+    def run(self, duration: float | None = None):
         sc = self.sc
         T = sc.duration if duration is None else duration
         dt_c = sc.control_period
@@ -104,40 +171,138 @@ class Simulation:
         t_grid = np.arange(K) * dt_c
         p_ref, v_ref, _ = sc.trajectory.sample(t_grid)
         self._ref = (p_ref, v_ref)
-        # Water at every RK4 stage time (t, t + h/2, t + h of each physics step), shaped per vehicle.
+        # Water at every RK4 stage time (t, t + h/2, t + h of each physics step).
         t_stage = np.arange(2 * (K - 1) * sub + 1) * (0.5 * h)
-        water = np.ascontiguousarray(np.repeat(self.current.velocity(t_stage)[:, :2, None], n, axis=2))
-        # Preallocated; the loop stores only what it cannot recompute, the rest is filled after it.
-        xs = np.empty((K, 8, n))
-        log = Log(t=t_grid, eta=np.empty((K, n, 4)), nu=np.empty((K, n, 4)), tau=np.empty((K, n, 4)),
-                  p_ref=p_ref, v_ref=v_ref, current=water[::2 * sub, :, 0].copy(), v_d=np.empty((K, n, dims)),
-                  v_err=np.empty((K, n, dims)), rho_v=np.empty((K, n, dims)), ctrl_e=np.empty((K, H)))
+        water = self._water_table(t_stage)
+        batch = self.runs is not None
+        sink = _BatchSink(self, K, t_grid, p_ref) if batch else _LogSink(self, K, t_grid, p_ref, v_ref, water, sub)
         ctrl = self.controller
         measure = self.sensors.measure
         plant = self.plant
+        limits = self.limits
+        fault_start = [(f.vehicle, f.at_s) for f in self.faults]
         x = self.x
         start = time.perf_counter()
         for k in range(K):
             self._k = k
             t = float(t_grid[k])
             i0 = 2 * k * sub
-            m, _ = measure(x, water[i0])
-            tau, st = ctrl.step(t, m)
-            xs[k] = x
-            log.tau[k] = tau
-            log.v_d[k] = st.v_d
-            log.ctrl_e[k] = st.e
+            if self.ideal:
+                m, _ = measure(x, water[i0])
+                tau, st = ctrl.step(t, m)
+            else:
+                deliveries, _ = self.suite.sample(t, x, water[i0])
+                feed(self.conditioner, deliveries, t)
+                m, health = self.conditioner.measurements(t)
+                tau, st = ctrl.step(t, m, health)
+            sink.store(k, x, tau, st)
             if k == K - 1:
                 break
-            u = plant.input_acceleration(tau.T)
+            u = tau.T if not batch else np.moveaxis(tau, -1, 0)
+            u = np.fmin(np.fmax(u, -limits), limits)                      # the thrusters saturate
+            for vehicle, at in fault_start:
+                if t >= at:
+                    u = u.copy()
+                    u[..., vehicle] = 0.0                                   # thrusters dead: it drifts
+            u = plant.input_acceleration(u)
             for j in range(sub):
                 i = i0 + 2 * j
                 x = rk4_step(dynamics_accel, t + j * h, x, h, u, plant, (water[i], water[i + 1], water[i + 2]))
-        log.wall_time = time.perf_counter() - start
+        wall = time.perf_counter() - start
         self.x = x
+        return sink.finish(wall)
+
+
+class _LogSink:
+    """Full time series of one run."""
+
+    def __init__(self, sim: Simulation, K: int, t_grid, p_ref, v_ref, water, sub: int) -> None:
+        sc = sim.sc
+        n, H, dims = sc.n, len(sim.owner), sc.controller.dims
+        self.sim = sim
+        self.xs = np.empty((K, 8, n))
+        self.water = water
+        self.sub = sub
+        self.log = Log(t=t_grid, eta=np.empty((K, n, 4)), nu=np.empty((K, n, 4)), tau=np.empty((K, n, 4)),
+                       p_ref=p_ref, v_ref=v_ref, current=water[::2 * sub, :, 0].copy(), v_d=np.empty((K, n, dims)),
+                       v_err=np.empty((K, n, dims)), rho_v=np.empty((K, n, dims)), ctrl_e=np.empty((K, H)))
+
+    def store(self, k: int, x, tau, st) -> None:
+        self.xs[k] = x
+        log = self.log
+        log.tau[k] = tau
+        log.v_d[k] = st.v_d
+        log.ctrl_e[k] = st.e
+
+    def finish(self, wall: float) -> Log:
+        log, xs = self.log, self.xs
+        dims = log.v_d.shape[-1]
+        log.wall_time = wall
         # Ground truth and the controllers' velocity view, from the stored states (vectorised over time).
         log.eta[:] = xs[:, :4].transpose(0, 2, 1)
-        log.nu[:] = ground_velocity(xs.transpose(1, 0, 2), water[::2 * sub].transpose(1, 0, 2)).transpose(1, 2, 0)
+        w = self.water[::2 * self.sub]
+        log.nu[:] = ground_velocity(xs.transpose(1, 0, 2), w.transpose(1, 0, 2)).transpose(1, 2, 0)
         log.v_err[:] = log.nu[..., :dims] - log.v_d
-        log.rho_v[:] = ctrl.velocity_funnel(t_grid)
+        log.rho_v[:] = self.sim.controller.velocity_funnel(log.t)
         return log
+
+
+class _BatchSink:
+    """Per-run metrics, accumulated each step."""
+
+    def __init__(self, sim: Simulation, K: int, t_grid, p_ref) -> None:
+        sc = sim.sc
+        R = sim.runs
+        self.sim = sim
+        self.t_grid = t_grid
+        self.p_ref = p_ref
+        self.dims = sc.controller.dims
+        E = np.asarray(sc.formation.graph.edges, dtype=np.intp)
+        self.E = E
+        pairs = np.array(list(combinations(range(sc.n), 2)), dtype=np.intp)
+        self.P = pairs
+        self.d_star = sc.formation.d_star()
+        self.lo, self.hi = sc.controller.funnel.for_distances(self.d_star).bounds_over(t_grid)
+        self.settle = sc.settle_time
+        self.ss = sc.controller.funnel.steady_state_error
+        self.leader = sc.leader
+        inf = np.full(R, np.inf)
+        self.m = BatchMetrics(funnel_violations=np.zeros(R, dtype=int),
+                              max_abs_edge_error_after_settle_m=np.zeros(R), min_edge_distance_m=inf.copy(),
+                              max_edge_distance_m=np.zeros(R), min_pair_distance_m=inf.copy(),
+                              leader_tracking_rms_m=np.zeros(R), max_thrust_n=np.zeros(R),
+                              settling_time_s=np.zeros(R), velocity_funnel_violations=np.zeros(R, dtype=int),
+                              first_violation_s=np.full(R, np.nan))
+        self.lead_sq = np.zeros(R)
+        self.lead_n = 0
+
+    def store(self, k: int, x, tau, st) -> None:
+        m = self.m
+        t = self.t_grid[k]
+        p = x[0:self.dims]                                        # (d, R, n)
+        dpe = p[:, :, self.E[:, 0]] - p[:, :, self.E[:, 1]]
+        dist = np.sqrt((dpe * dpe).sum(axis=0))                   # (R, m)
+        e = dist - self.d_star
+        outside = ((e <= -self.lo[k]) | (e >= self.hi[k])).any(axis=1)
+        m.funnel_violations += outside
+        m.first_violation_s = np.where(outside & np.isnan(m.first_violation_s), t, m.first_violation_s)
+        np.minimum(m.min_edge_distance_m, dist.min(axis=1), out=m.min_edge_distance_m)
+        np.maximum(m.max_edge_distance_m, dist.max(axis=1), out=m.max_edge_distance_m)
+        dpp = p[:, :, self.P[:, 0]] - p[:, :, self.P[:, 1]]
+        np.minimum(m.min_pair_distance_m, np.sqrt((dpp * dpp).sum(axis=0)).min(axis=1), out=m.min_pair_distance_m)
+        big = (np.abs(e) >= self.ss).any(axis=1)
+        m.settling_time_s = np.where(big, t, m.settling_time_s)
+        np.maximum(m.max_thrust_n, np.abs(tau[..., :3]).max(axis=(1, 2)), out=m.max_thrust_n)
+        if t >= self.settle:
+            np.maximum(m.max_abs_edge_error_after_settle_m, np.abs(e).max(axis=1),
+                       out=m.max_abs_edge_error_after_settle_m)
+            lead = p[:, :, self.leader].T - self.p_ref[k, :self.dims]
+            self.lead_sq += (lead * lead).sum(axis=1)
+            self.lead_n += 1
+        m.velocity_funnel_violations += (np.abs(st.v_err) >= st.rho_v).any(axis=(1, 2))
+
+    def finish(self, wall: float) -> BatchMetrics:
+        m = self.m
+        m.wall_time = wall
+        m.leader_tracking_rms_m = np.sqrt(self.lead_sq / max(self.lead_n, 1))
+        return m

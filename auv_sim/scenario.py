@@ -22,6 +22,7 @@ from auv_formation.performance import check_funnel_spec
 from auv_formation.trajectory import Trajectory
 from auv_sim.current import CurrentSpec
 from auv_sim.model import LBV150Params
+from auv_sim.sensors import SensorsSpec, StreamSpec
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = REPO / "config" / "seabed_scan.yaml"
@@ -46,6 +47,32 @@ class InitialSpec:
 
 
 @dataclass(frozen=True)
+class Thrusters:
+    """What the plant's thrusters can give, whatever is asked (LBV150 class: 20-30 N per axis)."""
+
+    max_force: tuple[float, float, float] = (30.0, 30.0, 30.0)
+    """Largest force per body axis X, Y, Z [N]."""
+    max_torque: float = 5.0
+    """Largest yaw torque [N m]."""
+
+    def limits(self) -> np.ndarray:
+        return np.array([*self.max_force, self.max_torque])
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A scripted fault: ``thrusters_off`` (the vehicle drifts with the current from ``at_s`` on) or
+    ``controller_crash`` (bringup kills that vehicle's controller process at ``at_s``)."""
+
+    kind: str
+    vehicle: int
+    at_s: float
+
+
+FAULT_KINDS = ("thrusters_off", "controller_crash")
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything one run needs; ``initial_state(seed)`` draws the start."""
 
@@ -63,8 +90,10 @@ class Scenario:
     current: CurrentSpec
     plant: LBV150Params
     initial: InitialSpec
+    sensors: SensorsSpec = field(default_factory=SensorsSpec)
+    thrusters: Thrusters = field(default_factory=lambda: Thrusters())
+    faults: tuple = ()
     source: str = "<built-in>"
-    extra: dict = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -132,6 +161,10 @@ def load_scenario(path: str | Path | None = None, overrides: dict | None = None)
 
 
 def _merge(base: dict, over: dict) -> dict:
+    """Overrides merged into a config; a section whose ``kind`` changes is replaced, not merged
+    (the old kind's keys would not belong to the new one)."""
+    if "kind" in over and "kind" in base and over["kind"] != base["kind"]:
+        return dict(over)
     out = dict(base)
     for k, v in over.items():
         out[k] = _merge(out.get(k) or {}, v) if isinstance(v, dict) and isinstance(out.get(k), (dict, type(None))) else v
@@ -157,7 +190,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     current = current_from_section(top.section("current"))
     plant = plant_from_section(top.section("plant"))
     initial = initial_from_section(top.section("initial"), formation.n)
-    extra = {"sensors": top.raw("sensors", {}), "faults": top.raw("faults", [])}
+    sensors = sensors_from_section(top.section("sensors"))
+    thrusters = thrusters_from_section(top.section("thrusters"))
+    faults = faults_from_list(top.raw("faults", []), formation.n)
     top.close()
     check_funnel_spec(formation.d_star(), controller.funnel.safety_distance, controller.funnel.sensing_range,
                       controller.funnel.steady_state_error, controller.funnel.decay_rate, where="controller.funnel")
@@ -168,7 +203,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         )
     sc = Scenario(name=name, seed=seed, duration=duration, settle_time=settle, physics_rate=physics_rate,
                   formation=formation, controller=controller, trajectory=trajectory, current=current,
-                  plant=plant, initial=initial, source=source, extra=extra)
+                  plant=plant, initial=initial, sensors=sensors, thrusters=thrusters, faults=faults, source=source)
     sc.check_initial(sc.initial_state())
     return sc
 
@@ -254,3 +289,54 @@ def initial_from_section(s: Section, n: int) -> InitialSpec:
                        positions=arr)
     s.close()
     return spec
+
+
+def _stream(s: Section, unit: str, extra: dict | None = None) -> StreamSpec:
+    rate = s.optional("rate_hz", s.number, low=0, low_open=True, unit="Hz")
+    spec = StreamSpec(noise=s.number(f"noise_{unit}", 0.0, low=0),
+                      bias=s.number(f"bias_{unit}", 0.0, low=0),
+                      latency_s=s.number("latency_s", 0.0, low=0, unit="s"),
+                      rate_hz=rate, dropout=s.number("dropout", 0.0, low=0, high=1, high_open=True))
+    return spec
+
+
+def sensors_from_section(s: Section) -> SensorsSpec:
+    """``sensors: {relative: {noise_m, bias_m, latency_s, rate_hz, dropout}, dvl: {noise_mps, ...},
+    imu: {noise_deg, yaw_rate_noise_dps, ...}, depth: {noise_m, ...}, usbl: {noise_m, ...}}`` (all off by default)."""
+    rel = s.section("relative")
+    dvl = s.section("dvl")
+    imu = s.section("imu")
+    dep = s.section("depth")
+    usb = s.section("usbl")
+    spec = SensorsSpec(relative=_stream(rel, "m"), dvl=_stream(dvl, "mps"), imu=_stream(imu, "deg"),
+                       yaw_rate_noise=imu.number("yaw_rate_noise_dps", 0.0, low=0),
+                       depth=_stream(dep, "m"), usbl=_stream(usb, "m"))
+    for sec in (rel, dvl, imu, dep, usb):
+        sec.close()
+    s.close()
+    return spec
+
+
+def thrusters_from_section(s: Section) -> Thrusters:
+    d = Thrusters()
+    t = Thrusters(max_force=s.numbers("max_force_n", list(d.max_force), length=3, low=0, low_open=True, unit="N"),
+                  max_torque=s.number("max_torque_nm", d.max_torque, low=0, low_open=True, unit="N m"))
+    s.close()
+    return t
+
+
+def faults_from_list(items, n: int) -> tuple[Fault, ...]:
+    if items is None:
+        return ()
+    if not isinstance(items, list):
+        raise ConfigError(f"faults: must be a list of {{kind, vehicle, at_s}} entries, got {items!r}")
+    out = []
+    for k, item in enumerate(items):
+        sec = Section(item, f"faults[{k}]")
+        kind = sec.string("kind", choices=FAULT_KINDS)
+        vehicle = sec.integer("vehicle", low=0)
+        if vehicle >= n:
+            raise ConfigError(f"faults[{k}].vehicle = {vehicle}: no such vehicle (vehicles are 0..{n - 1})")
+        out.append(Fault(kind, vehicle, sec.number("at_s", low=0, unit="s")))
+        sec.close()
+    return tuple(out)

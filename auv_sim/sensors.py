@@ -15,10 +15,13 @@ the controller's layout (*batch, n|H, components).
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from auv_formation.control import Measurements
-from auv_sim.model import PSI
+from auv_formation.errors import ConfigError
+from auv_sim.model import PSI, ground_velocity
 
 
 def _last(a: np.ndarray) -> np.ndarray:
@@ -63,3 +66,192 @@ class SensorModel:
             rel[~ok] = 0.0
         m = Measurements(rel=rel, nu=_last(nu), depth=x[2], heading=x[3], position=_last(p), rel_ok=ok)
         return m, dist
+
+
+# ----------------------------------------------------------------------------- realistic sensors
+STREAM_NOISE_UNITS = {"relative": "m", "dvl": "m/s", "heading": "deg", "yaw_rate": "deg/s", "depth": "m", "usbl": "m"}
+
+
+@dataclass(frozen=True)
+class StreamSpec:
+    """One sensor stream: all off (ideal, every control step) by default."""
+
+    noise: float = 0.0
+    """White noise standard deviation per component (unit of the stream)."""
+    bias: float = 0.0
+    """Standard deviation of a constant per-vehicle offset drawn at start (unit of the stream)."""
+    latency_s: float = 0.0
+    """Acquisition to delivery delay [s]; the message stamp is the acquisition time."""
+    rate_hz: float | None = None
+    """Sample rate [Hz]; None: one sample per control step."""
+    dropout: float = 0.0
+    """Probability that a sample is lost."""
+
+    @property
+    def ideal(self) -> bool:
+        return self.noise == 0 and self.bias == 0 and self.latency_s == 0 and self.rate_hz is None and self.dropout == 0
+
+
+@dataclass(frozen=True)
+class SensorsSpec:
+    """Sensor realism per stream (the scenario's ``sensors:`` section)."""
+
+    relative: StreamSpec = field(default_factory=StreamSpec)
+    dvl: StreamSpec = field(default_factory=StreamSpec)
+    imu: StreamSpec = field(default_factory=StreamSpec)
+    """noise: heading [deg]; yaw-rate noise is ``yaw_rate_noise`` [deg/s]."""
+    yaw_rate_noise: float = 0.0
+    depth: StreamSpec = field(default_factory=StreamSpec)
+    usbl: StreamSpec = field(default_factory=StreamSpec)
+
+    @property
+    def ideal(self) -> bool:
+        return all(getattr(self, k).ideal for k in ("relative", "dvl", "imu", "depth", "usbl")) and self.yaw_rate_noise == 0
+
+
+@dataclass
+class Delivery:
+    """Samples delivered to the controllers at one control step: per row (vehicle or half-edge) a mask,
+    the value and its acquisition time (mission time [s])."""
+
+    mask: np.ndarray
+    value: np.ndarray
+    stamp: np.ndarray
+
+
+class SensorSuite:
+    """Sensors with noise, bias, latency, rate and dropout, sampled from the true state at each control step.
+
+    Deterministic for a seed. Latency is served by linear interpolation
+    between the stored states of the last control steps.
+    """
+
+    HISTORY = 32
+
+    def __init__(self, spec: SensorsSpec, model: SensorModel, n: int, dt: float, rng: np.random.Generator,
+                 batch_shape: tuple[int, ...] = ()) -> None:
+        self.spec = spec
+        self.model = model
+        self.n = n
+        self.H = len(model.owner)
+        self.dt = dt
+        self.rng = rng
+        self.B = tuple(batch_shape)
+        self._hist: list[tuple[float, np.ndarray, np.ndarray]] = []
+        for name, st in (("relative", spec.relative), ("dvl", spec.dvl), ("imu", spec.imu), ("depth", spec.depth),
+                         ("usbl", spec.usbl)):
+            if st.latency_s > (self.HISTORY - 2) * dt:
+                raise ConfigError(f"sensors.{name}.latency_s = {st.latency_s}: at most {(self.HISTORY - 2) * dt:g} s")
+        rows = {"relative": self.H}
+        self._phase = {}
+        self._bias = {}
+        dims = {"relative": 3, "dvl": 3, "imu": 1, "depth": 1, "usbl": 3}
+        for name in ("relative", "dvl", "imu", "depth", "usbl"):
+            st = getattr(spec, name)
+            r = rows.get(name, n)
+            period = 1.0 / st.rate_hz if st.rate_hz else dt
+            self._phase[name] = rng.uniform(0.0, period, self.B + (r,)) if st.rate_hz else np.zeros(self.B + (r,))
+            self._bias[name] = rng.normal(0.0, st.bias, self.B + (r, dims[name])) if st.bias else 0.0
+        self._last_sample = {name: np.full(self.B + (rows.get(name, n),), -np.inf)
+                             for name in ("relative", "dvl", "imu", "depth", "usbl")}
+
+    def _state_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """State (8, *B, rows) and water interpolated at per-row times ``s`` (*B, rows), rows = n."""
+        times = np.array([h[0] for h in self._hist])
+        xs = np.stack([h[1] for h in self._hist])            # (T, 8, *B, n)
+        ws = np.stack([h[2] for h in self._hist])            # (T, 2, *B, n)
+        j = np.clip(np.searchsorted(times, s, side="right") - 1, 0, len(times) - 1)
+        j1 = np.minimum(j + 1, len(times) - 1)
+        span = np.where(j1 > j, times[j1] - times[j], 1.0)
+        w = np.clip((s - times[j]) / span, 0.0, 1.0)
+        idx = np.indices(s.shape)
+        x0 = np.moveaxis(xs, 1, -1)[(j, *idx)]               # (*B, n, 8)
+        x1 = np.moveaxis(xs, 1, -1)[(j1, *idx)]
+        x = x0 + (x1 - x0) * w[..., None]
+        x[..., 3] = x0[..., 3] + np.angle(np.exp(1j * (x1[..., 3] - x0[..., 3]))) * w   # heading: shortest arc
+        wa0 = np.moveaxis(ws, 1, -1)[(j, *idx)]
+        wa1 = np.moveaxis(ws, 1, -1)[(j1, *idx)]
+        return np.moveaxis(x, -1, 0), np.moveaxis(wa0 + (wa1 - wa0) * w[..., None], -1, 0)
+
+    def _due(self, name: str, t: float, rows_shape) -> tuple[np.ndarray, np.ndarray]:
+        """(mask, acquisition time) of the newest sample of ``name`` delivered in (t - dt, t]."""
+        st = getattr(self.spec, name)
+        L = st.latency_s
+        if st.rate_hz is None:
+            s = np.full(rows_shape, t - L)
+            mask = np.ones(rows_shape, dtype=bool)
+        else:
+            P = 1.0 / st.rate_hz
+            phase = self._phase[name]
+            j = np.floor((t - L - phase) / P)
+            s = phase + j * P
+            mask = (s > self._last_sample[name]) & (s >= 0.0) & (s + L > t - self.dt - 1e-12)
+        if st.dropout:
+            mask &= self.rng.random(rows_shape) >= st.dropout
+        self._last_sample[name] = np.where(mask, s, self._last_sample[name])
+        return mask, np.maximum(s, 0.0)
+
+    def _ideal(self, name: str) -> bool:
+        st = getattr(self.spec, name)
+        return st.latency_s == 0 and st.rate_hz is None
+
+    def sample(self, t: float, x: np.ndarray, water: np.ndarray) -> tuple[dict[str, Delivery], np.ndarray]:
+        """Deliveries of every stream at control time ``t`` [s] for state ``x``, and the true neighbour distances."""
+        self._hist.append((t, x.copy(), np.array(water, dtype=float, copy=True)))
+        if len(self._hist) > self.HISTORY:
+            self._hist.pop(0)
+        sp, rng = self.spec, self.rng
+        n_shape = self.B + (self.n,)
+        out: dict[str, Delivery] = {}
+        mask, s = self._due("relative", t, self.B + (self.H,))
+        if self._ideal("relative"):
+            xs, ws = x, water
+        else:
+            # One acquisition time per owner (the mean of its half-edges'); over a latency the
+            # difference is far below the noise.
+            s_owner = np.stack([s[..., self.model.owner == i].mean(axis=-1) if (self.model.owner == i).any()
+                                else np.full(self.B, t) for i in range(self.n)], axis=-1)
+            xs, ws = self._state_at(s_owner)
+        m, dist = self.model.measure(xs, ws)
+        rel = m.rel
+        if sp.relative.noise:
+            rel = rel + rng.normal(0.0, sp.relative.noise, rel.shape)
+        out["neighbour"] = Delivery(mask & m.rel_ok, rel + self._bias["relative"], s)
+        for name in ("dvl", "imu", "depth", "usbl"):
+            st = getattr(sp, name)
+            mask, s = self._due(name, t, n_shape)
+            xv, wv = (x, water) if self._ideal(name) else self._state_at(s)
+            if name == "dvl":
+                v = np.moveaxis(ground_velocity(xv, wv)[:3], 0, -1)
+                if st.noise:
+                    v = v + rng.normal(0.0, st.noise, v.shape)
+                out[name] = Delivery(mask, v + self._bias[name], s)
+            elif name == "imu":
+                psi = xv[3] + (np.radians(rng.normal(0.0, st.noise, xv[3].shape)) if st.noise else 0.0)
+                if st.bias:
+                    psi = psi + np.radians(self._bias[name][..., 0])
+                r = xv[7] + (np.radians(rng.normal(0.0, sp.yaw_rate_noise, xv[7].shape)) if sp.yaw_rate_noise else 0.0)
+                out[name] = Delivery(mask, np.stack([psi, r], axis=-1), s)
+            elif name == "depth":
+                d = xv[2] + (rng.normal(0.0, st.noise, xv[2].shape) if st.noise else 0.0)
+                out[name] = Delivery(mask, d + (self._bias[name][..., 0] if st.bias else 0.0), s)
+            else:
+                p = np.moveaxis(xv[0:3], 0, -1)
+                if st.noise:
+                    p = p + rng.normal(0.0, st.noise, p.shape)
+                out[name] = Delivery(mask, p + self._bias[name], s)
+        return out, dist
+
+
+def feed(conditioner, deliveries: dict[str, Delivery], now: float) -> None:
+    """Submit one step's deliveries to a :class:`~auv_formation.estimation.MeasurementConditioner`."""
+    d = deliveries["imu"]           # first: relative positions are rotated with the heading
+    conditioner.submit_imu(d.mask, d.value[..., 0], d.value[..., 1], d.stamp, now)
+    d = deliveries["neighbour"]
+    conditioner.submit_neighbours(d.mask, d.value, d.stamp, now)
+    d = deliveries["dvl"]
+    conditioner.submit_dvl(d.mask, d.value, d.stamp, now)
+    d = deliveries["depth"]
+    conditioner.submit_depth(d.mask, d.value, d.stamp, now)
+    d = deliveries["usbl"]
+    conditioner.submit_usbl(d.mask, d.value, d.stamp, now)

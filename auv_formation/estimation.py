@@ -1,0 +1,227 @@
+"""From raw, late, noisy, missing or hostile measurements to the controller's :class:`Measurements`.
+
+A :class:`MeasurementConditioner` holds one vehicle's (or a fleet's, or a
+batch of fleets') latest accepted measurements. Every sample is submitted
+with its acquisition time (the message stamp) and checked:
+
+* non-finite values are rejected (``rejected["non_finite"]``);
+* a stamp not newer than the last accepted one of that stream is rejected
+  (``rejected["out_of_order"]``), and so is one more than ``max_future_s``
+  ahead of the controller's clock (``rejected["future"]``);
+
+(frame ids are checked by the ROS node before submission,
+``rejected["frame"]``). At control time ``t`` :meth:`measurements` returns
+the held values, and flags every stream older than its timeout as stale:
+
+* a neighbour older than ``neighbour_timeout_s`` drops out of the law (its
+  edge is reported unobserved);
+* a stale DVL zeroes the horizontal forces, a stale IMU zeroes all but the
+  heave force, a stale depth zeroes the heave force (the vehicle is slightly
+  buoyant: it rises, the safe way out), a stale USBL drops the leader's
+  tracking term (it keeps the formation) - each a loud status.
+
+With ``filter`` on, an alpha-beta filter per neighbour, kept in compass axes
+(the vehicle's own heading, so turning does not move the estimate),
+estimates the relative velocity (for the ``k_C`` term) and compensates
+latency: the latest measurement is advanced by that velocity over its age.
+The position the distance law sees is not smoothed: a smoothing filter's lag
+destabilises the formation's fast modes. Rotation of a body-frame
+measurement to compass axes uses the heading extrapolated with the gyro to
+the measurement's stamp.
+
+Everything is vectorised like :mod:`auv_formation.control`: leading batch
+axes, then vehicles (n) or half-edges (H).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv_formation.control import ConditionerSpec, Measurements, phasor, rotate
+
+STREAMS = ("neighbour", "dvl", "imu", "depth", "usbl")
+REASONS = ("non_finite", "out_of_order", "future", "frame")
+
+
+@dataclass
+class Health:
+    """Which streams were usable at the last :meth:`MeasurementConditioner.measurements` call."""
+
+    neighbour_ok: np.ndarray
+    """(..., H) bool."""
+    dvl_ok: np.ndarray
+    imu_ok: np.ndarray
+    depth_ok: np.ndarray
+    usbl_ok: np.ndarray
+    """(..., n) bool each."""
+    age: dict
+    """Stream -> age of its newest sample (..., n|H) [s] (inf if never)."""
+
+    def axis_mask(self) -> np.ndarray:
+        """(..., n, 4) float: 1 where the command axis may act (the safe command zeroes the others)."""
+        m = np.ones(self.dvl_ok.shape + (4,))
+        m[..., 0] = self.dvl_ok & self.imu_ok
+        m[..., 1] = m[..., 0]
+        m[..., 2] = self.depth_ok
+        m[..., 3] = self.imu_ok
+        return m
+
+
+class MeasurementConditioner:
+    """Validated, held (and optionally filtered) measurements of the vehicles a controller serves."""
+
+    def __init__(self, spec: ConditionerSpec, n: int, owner: np.ndarray, batch_shape: tuple[int, ...] = ()) -> None:
+        self.spec = spec
+        self.n = n
+        self.owner = np.asarray(owner, dtype=np.intp)
+        H = len(self.owner)
+        B = tuple(batch_shape)
+        self.batch_shape = B
+        self.rel = np.zeros(B + (H, 3))          # latest measurement [m, body frame at its stamp]
+        self.rel_est = np.zeros(B + (H, 3))      # filtered relative position [m, compass axes]
+        self.rel_rate = np.zeros(B + (H, 3))     # filtered relative velocity [m/s, compass axes]
+        self.t_rel = np.full(B + (H,), -np.inf)
+        self.t_rel_update = np.full(B + (H,), -np.inf)
+        self.nu = np.zeros(B + (n, 4))
+        self.t_dvl = np.full(B + (n,), -np.inf)
+        self.heading = np.zeros(B + (n,))
+        self.t_imu = np.full(B + (n,), -np.inf)
+        self.depth = np.zeros(B + (n,))
+        self.t_depth = np.full(B + (n,), -np.inf)
+        self.position = np.zeros(B + (n, 3))
+        self.t_usbl = np.full(B + (n,), -np.inf)
+        self.rejected = {r: 0 for r in REASONS}
+        self.health: Health | None = None
+
+    # -- validation --------------------------------------------------------
+    def _accept(self, mask: np.ndarray, values: np.ndarray, stamp: np.ndarray, last: np.ndarray,
+                now: float) -> np.ndarray:
+        """Rows of ``mask`` that pass the checks (counting those that do not)."""
+        mask = np.asarray(mask, dtype=bool)
+        if not mask.any():
+            return mask
+        vals = values.reshape(mask.shape + (-1,)) if values.ndim > mask.ndim else values[..., None]
+        finite = np.isfinite(vals).all(axis=-1) & np.isfinite(stamp)
+        bad = mask & ~finite
+        self.rejected["non_finite"] += int(bad.sum())
+        ok = mask & finite
+        old = ok & (stamp <= last)
+        self.rejected["out_of_order"] += int(old.sum())
+        future = ok & (stamp > now + self.spec.max_future_s)
+        self.rejected["future"] += int(future.sum())
+        return ok & ~old & ~future
+
+    def _heading_at(self, stamp: np.ndarray) -> np.ndarray:
+        """Own heading extrapolated with the gyro to ``stamp`` (..., H) for each half-edge's owner."""
+        psi = self.heading[..., self.owner]
+        dt = np.where(np.isfinite(self.t_imu[..., self.owner]), stamp - self.t_imu[..., self.owner], 0.0)
+        return psi + self.nu[..., self.owner, 3] * np.clip(dt, -1.0, 1.0)
+
+    # -- submission --------------------------------------------------------
+    def submit_neighbours(self, mask, rel_body, stamp, now: float) -> None:
+        """Relative positions (..., H, 3) [m, body frame of the owner] acquired at ``stamp`` (..., H) [s]."""
+        rel_body = np.asarray(rel_body, dtype=float)
+        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        if self.spec.filter:
+            # Compass axes need the owner's heading: wait for its first IMU sample.
+            mask = np.asarray(mask, dtype=bool) & np.isfinite(self.t_imu[..., self.owner])
+        ok = self._accept(mask, rel_body, stamp, self.t_rel, now)
+        if not ok.any():
+            return
+        # The distance law uses the latest measurement itself (a smoothing filter's lag destabilises the
+        # formation's fast modes); the alpha-beta filter estimates the relative velocity only.
+        self.rel = np.where(ok[..., None], rel_body, self.rel)
+        if self.spec.filter:
+            z = rotate(rel_body, phasor(self._heading_at(stamp)))        # compass axes
+            fresh = ok & ~np.isfinite(self.t_rel_update)
+            dt = np.where(np.isfinite(self.t_rel_update), stamp - self.t_rel_update, 0.0)
+            dt = np.clip(dt, 0.0, self.spec.max_prediction_s)
+            pred = self.rel_est + self.rel_rate * dt[..., None]
+            resid = z - pred
+            a, b = self.spec.alpha, self.spec.beta
+            new_r = pred + a * resid
+            new_v = self.rel_rate + (b / np.fmax(dt, 1e-3))[..., None] * resid
+            new_v = np.where((dt > 0)[..., None], new_v, self.rel_rate)
+            new_r = np.where(fresh[..., None], z, new_r)
+            new_v = np.where(fresh[..., None], 0.0, new_v)
+            self.rel_est = np.where(ok[..., None], new_r, self.rel_est)
+            self.rel_rate = np.where(ok[..., None], new_v, self.rel_rate)
+            self.t_rel_update = np.where(ok, stamp, self.t_rel_update)
+        self.t_rel = np.where(ok, stamp, self.t_rel)
+
+    def submit_dvl(self, mask, velocity, stamp, now: float) -> None:
+        """Body velocity over ground (..., n, 3) [m/s, FRD] at ``stamp`` [s]."""
+        velocity = np.asarray(velocity, dtype=float)
+        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        ok = self._accept(mask, velocity, stamp, self.t_dvl, now)
+        if ok.any():
+            self.nu[..., :3] = np.where(ok[..., None], velocity, self.nu[..., :3])
+            self.t_dvl = np.where(ok, stamp, self.t_dvl)
+
+    def submit_imu(self, mask, heading, yaw_rate, stamp, now: float) -> None:
+        """Heading psi (..., n) [rad] and yaw rate (..., n) [rad/s] at ``stamp`` [s]."""
+        both = np.stack([np.asarray(heading, dtype=float), np.asarray(yaw_rate, dtype=float)], axis=-1)
+        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        ok = self._accept(mask, both, stamp, self.t_imu, now)
+        if ok.any():
+            self.heading = np.where(ok, both[..., 0], self.heading)
+            self.nu[..., 3] = np.where(ok, both[..., 1], self.nu[..., 3])
+            self.t_imu = np.where(ok, stamp, self.t_imu)
+
+    def submit_depth(self, mask, depth, stamp, now: float) -> None:
+        """Depth (..., n) [m] at ``stamp`` [s]."""
+        depth = np.asarray(depth, dtype=float)
+        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        ok = self._accept(mask, depth, stamp, self.t_depth, now)
+        if ok.any():
+            self.depth = np.where(ok, depth, self.depth)
+            self.t_depth = np.where(ok, stamp, self.t_depth)
+
+    def submit_usbl(self, mask, position, stamp, now: float) -> None:
+        """Absolute position (..., n, 3) [m, NED] at ``stamp`` [s]."""
+        position = np.asarray(position, dtype=float)
+        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        ok = self._accept(mask, position, stamp, self.t_usbl, now)
+        if ok.any():
+            self.position = np.where(ok[..., None], position, self.position)
+            self.t_usbl = np.where(ok, stamp, self.t_usbl)
+
+    # -- output ------------------------------------------------------------
+    def measurements(self, t: float) -> tuple[Measurements, Health]:
+        """The controller's inputs at control time ``t`` [s] and what is usable."""
+        s = self.spec
+        age_rel = t - self.t_rel
+        nb_ok = age_rel <= s.neighbour_timeout_s
+        age_imu = t - self.t_imu
+        imu_ok = age_imu <= s.imu_timeout_s
+        # Heading now: the last heading advanced by the gyro over its age (bounded by the timeout).
+        heading = self.heading + self.nu[..., 3] * np.clip(np.where(imu_ok, age_imu, 0.0), 0.0, s.imu_timeout_s)
+        if s.filter:
+            # Latency compensation: the latest measurement, moved to compass axes with the heading of its
+            # stamp, advanced by the estimated relative velocity over its age, back to today's body frame.
+            age = np.clip(np.where(np.isfinite(self.t_rel), t - self.t_rel, 0.0), 0.0, s.max_prediction_s)
+            compass = rotate(self.rel, phasor(self._heading_at(self.t_rel)))
+            compass += self.rel_rate * age[..., None]
+            rel = rotate(compass, phasor(heading[..., self.owner]).conj())
+        else:
+            rel = self.rel
+        rel = np.where(nb_ok[..., None], rel, 0.0)
+        age_dvl, age_depth, age_usbl = t - self.t_dvl, t - self.t_depth, t - self.t_usbl
+        usbl_ok = age_usbl <= s.usbl_timeout_s
+        # Dead-reckon the USBL position to now with the DVL (the fix is slow and late).
+        position = self.position.copy()
+        if usbl_ok.any():
+            c, sn = np.cos(heading), np.sin(heading)
+            v = self.nu[..., :3]
+            world = np.stack([c * v[..., 0] - sn * v[..., 1], sn * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
+            position = position + world * np.clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)[..., None]
+        rate = np.where(nb_ok[..., None], self.rel_rate, 0.0) if s.filter else None
+        m = Measurements(rel=rel, nu=self.nu.copy(), depth=self.depth.copy(), heading=heading, position=position,
+                         rel_ok=nb_ok, rel_rate=rate)
+        self.health = Health(neighbour_ok=nb_ok, dvl_ok=age_dvl <= s.dvl_timeout_s, imu_ok=imu_ok,
+                             depth_ok=age_depth <= s.depth_timeout_s, usbl_ok=usbl_ok,
+                             age={"neighbour": age_rel, "dvl": age_dvl, "imu": age_imu, "depth": age_depth,
+                                  "usbl": age_usbl})
+        return m, self.health
