@@ -65,10 +65,11 @@ class Gains:
     """Velocity-law gain [N m/s] (paper: 100)."""
     k_I: float = 1.5
     """Followers' integral gain on their distance-law velocity [1/s] (0: the paper's law exactly)."""
-    k_C: float = 0.0
-    """Followers' gain on the mean relative velocity of their neighbours (needs the filter's estimate;
-    0: off). It matches neighbours' motion before position errors build up, so the distance gain
-    can stay low enough for sensor latency."""
+    k_F: float = 0.0
+    """Followers' feedforward of their neighbours' mean velocity over ground, estimated from relative
+    positions and their own DVL (needs ``measurements.filter``; 0: off, 1: full). It lets a follower
+    move with its neighbours before a distance error builds up, so the distance gain can stay low
+    enough for sensor noise and latency."""
     k_Vi: float = 0.0
     """Integral gain of the velocity loop [N s/m per s] (0: the paper's law): the integral carries the
     drag, so the proportional (funnel) part can stay soft enough for DVL latency."""
@@ -77,7 +78,7 @@ class Gains:
         for name in ("k_E", "k_P", "k_V"):
             _finite(f"gains.{name}", getattr(self, name), positive=True)
         _finite("gains.k_I", self.k_I, nonneg=True)
-        _finite("gains.k_C", self.k_C, nonneg=True)
+        _finite("gains.k_F", self.k_F, nonneg=True)
         _finite("gains.k_Vi", self.k_Vi, nonneg=True)
 
 
@@ -202,6 +203,8 @@ class ConditionerSpec:
     imu_timeout_s: float = 0.5
     depth_timeout_s: float = 1.0
     usbl_timeout_s: float = 2.0
+    smooth: bool = False
+    """EXPERIMENT: the distance law sees the filtered relative position."""
     max_future_s: float = 0.1
     """Largest accepted lead of a stamp over the controller's clock [s]."""
     max_prediction_s: float = 0.5
@@ -394,8 +397,9 @@ class Measurements:
     """Absolute position (..., n, 3) [m, NED]; only the leader's row is used (USBL)."""
     rel_ok: np.ndarray | None = None
     """Usable neighbour measurements (..., H) bool; None means all."""
-    rel_rate: np.ndarray | None = None
-    """Estimated rate of each relative position (..., H, 3) [m/s, compass axes: north, east, down], if filtered."""
+    nbr_velocity: np.ndarray | None = None
+    """Estimated velocity over ground of each measured neighbour (..., H, 3) [m/s, compass axes: north, east,
+    down], if filtered (see :mod:`auv_formation.estimation`)."""
 
 
 class Status:
@@ -464,11 +468,14 @@ class FormationController:
         required if a leader is served; see :func:`reference_from`.
     batch_shape : tuple
         Leading batch axes (independent runs) of every measurement.
+    upstream : (H,) bool or None
+        Half-edges whose neighbour is closer to the leader (:meth:`Graph.upstream`): the ``k_F``
+        feedforward copies the motion of those neighbours only (None: all neighbours).
     """
 
     def __init__(self, spec: ControllerSpec, owner: np.ndarray, d_star: np.ndarray, leader: np.ndarray,
                  reference: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None,
-                 batch_shape: tuple[int, ...] = ()) -> None:
+                 batch_shape: tuple[int, ...] = (), upstream: np.ndarray | None = None) -> None:
         self.spec = spec
         self.owner = np.asarray(owner, dtype=np.intp)
         self.leader = np.asarray(leader, dtype=bool)
@@ -480,6 +487,11 @@ class FormationController:
             raise ConfigError("trajectory: the leader needs a reference trajectory")
         self.reference = reference
         self.S = segment_matrix(self.owner, self.n)
+        self.upstream = (np.ones(len(self.owner)) if upstream is None
+                         else np.asarray(upstream, dtype=bool).astype(float))
+        if self.upstream.shape != self.owner.shape:
+            raise ConfigError(f"upstream: need one flag per measured neighbour ({len(self.owner)}), "
+                              f"got {self.upstream.shape}")
         self.batch_shape = tuple(batch_shape)
         d = spec.dims
         self._dims = d
@@ -548,13 +560,13 @@ class FormationController:
             integ += self.velocity_integral
             np.fmax(integ, self._vmin, out=integ)
             self.velocity_integral = compass = np.fmin(integ, self._vmax, out=integ).copy()
-        if gains.k_C > 0.0 and m.rel_rate is not None:
-            # Match the neighbours' motion: mean relative velocity of the usable neighbours.
-            ok = np.ones(m.rel_rate.shape[:-1]) if m.rel_ok is None else m.rel_ok.astype(float)
-            count = np.fmax(ok @ self.S.T, 1.0)
-            match = (self.S @ (m.rel_rate[..., :d] * ok[..., None])) / count[..., None]
-            match *= gains.k_C * self._followers
-            compass = match if compass is None else compass + match
+        if gains.k_F > 0.0 and m.nbr_velocity is not None:
+            # Move with the neighbours: the mean estimated velocity of the usable ones.
+            ok = self.upstream if m.rel_ok is None else m.rel_ok * self.upstream
+            count = ok @ self.S.T
+            mean = (self.S @ (m.nbr_velocity[..., :d] * ok[..., None])) / np.fmax(count, 1.0)[..., None]
+            mean *= gains.k_F * self._followers
+            compass = mean if compass is None else compass + mean
         li = self._li
         if li is not None:
             p_d, v_ref = self.reference(t)

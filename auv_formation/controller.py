@@ -36,6 +36,7 @@ import sys
 
 import numpy as np
 import rclpy
+import rclpy.exceptions
 import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, TwistWithCovarianceStamped, WrenchStamped
@@ -45,7 +46,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import FluidPressure, Imu
 
 from auv_formation.config import Section
-from auv_formation.control import FormationController, Measurements
+from auv_formation.control import FormationController
+from auv_formation.estimation import MeasurementConditioner
 from auv_formation.errors import ConfigError
 from auv_formation.performance import check_funnel_spec
 from auv_formation.params import (controller_from_section, controller_parameter_defaults, trajectory_from_section,
@@ -59,6 +61,8 @@ NODE_PARAMETERS = {
     "leader": (False, "true on the vehicle that tracks the trajectory (it also uses its USBL)"),
     "neighbours": (Parameter.Type.STRING_ARRAY, "names of the neighbours in the sensing graph, e.g. [auv0, auv2]"),
     "desired_distances_m": (Parameter.Type.DOUBLE_ARRAY, "d*_ij to each neighbour, same order [m]"),
+    "feedforward_from": (Parameter.Type.STRING_ARRAY, "neighbours nearer the leader, whose motion the k_F "
+                         "feedforward copies (empty: the leader; unset: every neighbour)"),
     "mission_start_s": (0.04, "ROS time at which mission time (funnels, trajectory) is zero [s]"),
     "lockstep": (False, "compute once per simulator step manifest instead of on the timer"),
     "sensor_qos": ("reliable", "reliable | best_effort (match best-effort sensor drivers)"),
@@ -82,16 +86,11 @@ class FormationControllerNode(Node):
         self.mission_start_ns = int(round(cfg["mission_start_s"] * 1e9))
         k = len(self.neighbours)
         self.core = FormationController(self.spec, np.zeros(k, dtype=np.intp), np.asarray(cfg["d_star"]),
-                                        np.array([self.is_leader]), reference=self._reference)
-        # Latest measurements (own sensors only).
-        self._rel = np.zeros((k, 3))
-        self._rel_seen = np.zeros(k, dtype=bool)
-        self._nu = np.zeros(4)
-        self._depth = math.nan
-        self._heading = math.nan
-        self._position = np.full(3, math.nan)
+                                        np.array([self.is_leader]), reference=self._reference,
+                                        upstream=cfg["upstream"])
+        # Own measurements only, validated, held and (optionally) filtered: the same conditioner as the batch study.
+        self.conditioner = MeasurementConditioner(self.spec.measurements, 1, np.zeros(k, dtype=np.intp))
         self._have = {"dvl": False, "imu": False, "pressure": False, "usbl": not self.is_leader}
-        self.rejected = 0
         self.steps = 0
         self._last_ref = None
         self._status_count = 0
@@ -119,6 +118,11 @@ class FormationControllerNode(Node):
             f"{self.name}: {'leader' if self.is_leader else 'follower'} with neighbours {self.neighbours} "
             f"at {self.spec.rate_hz:g} Hz{' (lockstep)' if cfg['lockstep'] else ''}")
 
+    @property
+    def rejected(self) -> int:
+        """Messages rejected so far (all reasons; per reason in ``conditioner.rejected``)."""
+        return sum(self.conditioner.rejected.values())
+
     # -- parameters --------------------------------------------------------
     def _declare(self) -> None:
         dyn = ParameterDescriptor(dynamic_typing=True)
@@ -131,7 +135,10 @@ class FormationControllerNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(description=text, dynamic_typing=not typed))
 
     def _value(self, name: str):
-        p = self.get_parameter(name)
+        try:
+            p = self.get_parameter(name)
+        except rclpy.exceptions.ParameterUninitializedException:
+            return None
         return None if p.type_ == Parameter.Type.NOT_SET else p.value
 
     def _read(self) -> dict:
@@ -158,11 +165,19 @@ class FormationControllerNode(Node):
         f = spec.funnel
         check_funnel_spec(np.asarray(d_star), f.safety_distance, f.sensing_range, f.steady_state_error,
                           f.decay_rate, where="funnel")
+        ff = self._value("feedforward_from")
+        upstream = None
+        if ff is not None:
+            unknown = [v for v in ff if v not in neighbours]
+            if unknown:
+                raise ConfigError(f"{name}: feedforward_from names {unknown}, not among the neighbours {neighbours}; "
+                                  f"list neighbours only")
+            upstream = np.array([o in ff for o in neighbours], dtype=bool)
         qos = self._value("sensor_qos")
         if qos not in ("reliable", "best_effort"):
             raise ConfigError(f"{name}: sensor_qos = {qos!r}: must be 'reliable' or 'best_effort'")
         return {"spec": spec, "trajectory": traj, "vehicle": name, "neighbours": neighbours, "d_star": d_star,
-                "leader": bool(self._value("leader")), "mission_start_s": float(self._value("mission_start_s")),
+                "leader": bool(self._value("leader")), "upstream": upstream, "mission_start_s": float(self._value("mission_start_s")),
                 "lockstep": bool(self._value("lockstep")), "sensor_qos": qos}
 
     def _reference(self, t: float):
@@ -180,48 +195,67 @@ class FormationControllerNode(Node):
 
     def _check_frame(self, msg, expected: str) -> bool:
         if msg.header.frame_id != expected:
-            self.rejected += 1
+            self.conditioner.rejected["frame"] += 1
             self.get_logger().warn(f"rejected a message in frame {msg.header.frame_id!r}, expected {expected!r}",
                                    throttle_duration_sec=5.0)
             return False
         return True
 
+    def _times(self, msg) -> tuple[np.ndarray, float]:
+        """(acquisition time from the header stamp, the controller's clock), both mission time [s]."""
+        stamp = (to_ns(msg.header.stamp) - self.mission_start_ns) * 1e-9
+        return np.array([stamp]), self._now()
+
+    def _now(self) -> float:
+        if self._pending is not None:
+            return (self._pending[0] - self.mission_start_ns) * 1e-9
+        now = self.get_clock().now().nanoseconds
+        if now == 0:        # no /clock yet: nothing to compare stamps with
+            return math.inf
+        return (now - self.mission_start_ns) * 1e-9
+
     def _on_neighbour(self, idx: int, topic: str):
+        k = len(self.neighbours)
+
         def handler(msg: PointStamped) -> None:
+            if not self._check_frame(msg, self.frame):
+                return
             p = msg.point
-            if self._check_frame(msg, self.frame) and self._finite_or_reject(p.x, p.y, p.z):
-                self._rel[idx] = (p.x, p.y, p.z)
-                self._rel_seen[idx] = True
+            mask = np.zeros(k, dtype=bool)
+            mask[idx] = True
+            rel = np.zeros((k, 3))
+            rel[idx] = (p.x, p.y, p.z)
+            stamp, now = self._times(msg)
+            self.conditioner.submit_neighbours(mask, rel, np.full(k, stamp[0]), now)
         return self._counted(topic, handler)
 
-    def _finite_or_reject(self, *values: float) -> bool:
-        if finite(*values):
-            return True
-        self.rejected += 1
-        return False
-
     def _on_dvl(self, msg: TwistWithCovarianceStamped) -> None:
-        v = msg.twist.twist.linear
-        if self._check_frame(msg, self.frame) and self._finite_or_reject(v.x, v.y, v.z):
-            self._nu[:3] = (v.x, v.y, v.z)
+        if self._check_frame(msg, self.frame):
+            v = msg.twist.twist.linear
+            stamp, now = self._times(msg)
+            self.conditioner.submit_dvl(np.array([True]), np.array([[v.x, v.y, v.z]]), stamp, now)
             self._have["dvl"] = True
 
     def _on_imu(self, msg: Imu) -> None:
-        q, w = msg.orientation, msg.angular_velocity
-        if self._check_frame(msg, self.frame) and self._finite_or_reject(q.x, q.y, q.z, q.w, w.z):
-            self._heading = quaternion_to_yaw(q.x, q.y, q.z, q.w)
-            self._nu[3] = w.z
+        if self._check_frame(msg, self.frame):
+            q, w = msg.orientation, msg.angular_velocity
+            psi = quaternion_to_yaw(q.x, q.y, q.z, q.w) if finite(q.x, q.y, q.z, q.w) else math.nan
+            stamp, now = self._times(msg)
+            self.conditioner.submit_imu(np.array([True]), np.array([psi]), np.array([w.z]), stamp, now)
             self._have["imu"] = True
 
     def _on_pressure(self, msg: FluidPressure) -> None:
-        if self._check_frame(msg, self.frame) and self._finite_or_reject(msg.fluid_pressure):
-            self._depth = pressure_to_depth(msg.fluid_pressure)
+        if self._check_frame(msg, self.frame):
+            stamp, now = self._times(msg)
+            depth = pressure_to_depth(msg.fluid_pressure) if finite(msg.fluid_pressure) else math.nan
+            self.conditioner.submit_depth(np.array([True]), np.array([depth]), stamp, now)
             self._have["pressure"] = True
 
     def _on_usbl(self, msg: PointStamped) -> None:
-        p = msg.point
-        if self._check_frame(msg, WORLD_FRAME) and self._finite_or_reject(p.x, p.y, p.z):
-            self._position[:] = (p.x, p.y, p.z)
+        if self._check_frame(msg, WORLD_FRAME):
+            p = msg.point
+            stamp, now = self._times(msg)
+            self.conditioner.submit_usbl(np.array([True]), np.array([[p.x, p.y, p.z]]), stamp, now)
             self._have["usbl"] = True
 
     # -- control -----------------------------------------------------------
@@ -250,12 +284,32 @@ class FormationControllerNode(Node):
             self._publish(stamp_ns, np.zeros(4), None, f"waiting for {', '.join(missing)}",
                           DiagnosticStatus.WARN, t)
             return
-        m = Measurements(rel=self._rel.copy(), nu=self._nu[None, :].copy(), depth=np.array([self._depth]),
-                         heading=np.array([self._heading]), position=self._position[None, :].copy(),
-                         rel_ok=self._rel_seen.copy())
-        tau, st = self.core.step(max(t, 0.0), m)
+        m, health = self.conditioner.measurements(t)
+        tau, st = self.core.step(max(t, 0.0), m, health)
+        if not np.all(np.isfinite(tau)):        # cannot happen with finite inputs; never command NaN
+            tau = np.zeros_like(tau)
         self.steps += 1
-        self._publish(stamp_ns, tau[0], st, "", None, t)
+        note, level = self._health_note(health)
+        self._publish(stamp_ns, tau[0], st, note, level, t)
+
+    def _health_note(self, h) -> tuple[str, int | None]:
+        """The safe-command message for stale streams ("" and None when every stream is fresh)."""
+        parts = []
+        if not h.dvl_ok[0]:
+            parts.append(f"dvl silent {h.age['dvl'][0]:.1f} s: surge/sway thrust off")
+        if not h.imu_ok[0]:
+            parts.append(f"imu silent {h.age['imu'][0]:.1f} s: all but heave thrust off")
+        if not h.depth_ok[0]:
+            parts.append(f"pressure silent {h.age['depth'][0]:.1f} s: heave thrust off (rising)")
+        if self.is_leader and not h.usbl_ok[0]:
+            parts.append(f"usbl silent {h.age['usbl'][0]:.1f} s: trajectory tracking suspended")
+        silent = [f"{other} ({h.age['neighbour'][k]:.1f} s)" for k, other in enumerate(self.neighbours)
+                  if not h.neighbour_ok[k]]
+        if silent:
+            parts.append("neighbour silent, edge out of the law: " + ", ".join(silent))
+        if not parts:
+            return "", None
+        return "; ".join(parts), DiagnosticStatus.ERROR
 
     def _publish(self, stamp_ns: int, tau: np.ndarray, st, note: str, level, t: float) -> None:
         stamp = to_time(stamp_ns)
@@ -274,7 +328,7 @@ class FormationControllerNode(Node):
         configuration (vehicle, leader, funnel specification, desired distances)."""
         self._status_count += 1
         values = [("t", t), ("tau.x", tau[0]), ("tau.y", tau[1]), ("tau.z", tau[2]), ("tau.n", tau[3]),
-                  ("steps", self.steps), ("rejected_messages", self.rejected),
+                  ("steps", self.steps), ("rejected_messages", sum(self.conditioner.rejected.values())),
                   ("published.thrust", self._thrust_count), ("published.status", self._status_count)]
         if (self._status_count - 1) % self._static_every == 0:
             f = self.spec.funnel
@@ -282,6 +336,14 @@ class FormationControllerNode(Node):
                        ("safety_distance_m", f.safety_distance), ("sensing_range_m", f.sensing_range),
                        ("steady_state_error_m", f.steady_state_error), ("decay_rate_per_s", f.decay_rate)]
             values += [(f"d_star.{other}", self.core.funnel.d_star[k]) for k, other in enumerate(self.neighbours)]
+        values += [(f"rejected.{reason}", count) for reason, count in self.conditioner.rejected.items()]
+        h = self.conditioner.health
+        if h is not None:
+            values += [(f"age.{name}", float(age[0]) if age.size else 0.0) for name, age in
+                       (("dvl", h.age["dvl"]), ("imu", h.age["imu"]), ("pressure", h.age["depth"]))]
+            values += [(f"age.neighbour.{other}", float(h.age["neighbour"][k])) for k, other in enumerate(self.neighbours)]
+            if self.is_leader:
+                values.append(("age.usbl", float(h.age["usbl"][0])))
         breaches = []
         if st is not None:
             inside = st.edge_inside
@@ -296,9 +358,13 @@ class FormationControllerNode(Node):
                 values += [(f"p_ref.{c}", p_d[a]) for a, c in enumerate("xyz")]
                 values += [(f"v_ref.{c}", v_ref[a]) for a, c in enumerate("xyz")]
         values.append(("breach", bool(breaches)))
+        funnel_note = (f"outside the funnel of edges to {', '.join(breaches)}" if breaches
+                       else "all edges inside their funnels")
         if level is None:
             level = DiagnosticStatus.ERROR if breaches else DiagnosticStatus.OK
-            note = f"outside the funnel of edges to {', '.join(breaches)}" if breaches else "all edges inside their funnels"
+            note = funnel_note
+        elif st is not None:
+            note = f"{note}; {funnel_note}"
         status = DiagnosticStatus(level=level, name=f"{self.name}/formation", message=note, hardware_id=self.name,
                                   values=[KeyValue(key=k, value=_text(v)) for k, v in values])
         arr = DiagnosticArray()

@@ -20,14 +20,19 @@ the held values, and flags every stream older than its timeout as stale:
   buoyant: it rises, the safe way out), a stale USBL drops the leader's
   tracking term (it keeps the formation) - each a loud status.
 
-With ``filter`` on, an alpha-beta filter per neighbour, kept in compass axes
-(the vehicle's own heading, so turning does not move the estimate),
-estimates the relative velocity (for the ``k_C`` term) and compensates
-latency: the latest measurement is advanced by that velocity over its age.
-The position the distance law sees is not smoothed: a smoothing filter's lag
-destabilises the formation's fast modes. Rotation of a body-frame
-measurement to compass axes uses the heading extrapolated with the gyro to
-the measurement's stamp.
+With ``filter`` on, each neighbour's velocity over ground is estimated
+without any communication: the vehicle dead-reckons its own position with
+its DVL and compass (a local frame in compass axes, arbitrary origin), adds
+each relative-position measurement (rotated to compass axes with the heading
+at its stamp, extrapolated with the gyro) to get the neighbour's position in
+that frame, and tracks it with an alpha-beta filter. The neighbour's motion
+is smooth and the vehicle's own motion is removed by its own (fast,
+accurate) DVL, so a low-bandwidth filter gives a quiet velocity (for the
+``k_F`` feedforward) and the dead-reckoning drift cancels in it. The same
+estimate compensates latency: the latest measurement is advanced by the
+estimated relative velocity over its age. The position the distance law
+sees is not smoothed: a smoothing filter's lag destabilises the formation's
+fast modes.
 
 Everything is vectorised like :mod:`auv_formation.control`: leading batch
 axes, then vehicles (n) or half-edges (H).
@@ -80,10 +85,12 @@ class MeasurementConditioner:
         B = tuple(batch_shape)
         self.batch_shape = B
         self.rel = np.zeros(B + (H, 3))          # latest measurement [m, body frame at its stamp]
-        self.rel_est = np.zeros(B + (H, 3))      # filtered relative position [m, compass axes]
-        self.rel_rate = np.zeros(B + (H, 3))     # filtered relative velocity [m/s, compass axes]
+        self.q_est = np.zeros(B + (H, 3))        # neighbour position [m, own dead-reckoning frame, compass axes]
+        self.w_est = np.zeros(B + (H, 3))        # neighbour velocity over ground [m/s, compass axes]
         self.t_rel = np.full(B + (H,), -np.inf)
         self.t_rel_update = np.full(B + (H,), -np.inf)
+        self.dr = np.zeros(B + (n, 3))           # own dead-reckoned position [m, compass axes, arbitrary origin]
+        self.t_dr: float | None = None
         self.nu = np.zeros(B + (n, 4))
         self.t_dvl = np.full(B + (n,), -np.inf)
         self.heading = np.zeros(B + (n,))
@@ -119,6 +126,11 @@ class MeasurementConditioner:
         dt = np.where(np.isfinite(self.t_imu[..., self.owner]), stamp - self.t_imu[..., self.owner], 0.0)
         return psi + self.nu[..., self.owner, 3] * np.clip(dt, -1.0, 1.0)
 
+    def _own_velocity(self, heading: np.ndarray | None = None) -> np.ndarray:
+        """Own velocity over ground (..., n, 3) [m/s, compass axes] from the held DVL and heading."""
+        v = self.nu[..., :3]
+        return rotate(np.ascontiguousarray(v), phasor(self.heading if heading is None else heading))
+
     # -- submission --------------------------------------------------------
     def submit_neighbours(self, mask, rel_body, stamp, now: float) -> None:
         """Relative positions (..., H, 3) [m, body frame of the owner] acquired at ``stamp`` (..., H) [s]."""
@@ -135,19 +147,22 @@ class MeasurementConditioner:
         self.rel = np.where(ok[..., None], rel_body, self.rel)
         if self.spec.filter:
             z = rotate(rel_body, phasor(self._heading_at(stamp)))        # compass axes
+            own_v = self._own_velocity()[..., self.owner, :]
+            lag = (stamp - self.t_dr) if self.t_dr is not None else np.zeros(stamp.shape)
+            q = z + self.dr[..., self.owner, :] + own_v * lag[..., None]  # the neighbour, in the DR frame
             fresh = ok & ~np.isfinite(self.t_rel_update)
             dt = np.where(np.isfinite(self.t_rel_update), stamp - self.t_rel_update, 0.0)
             dt = np.clip(dt, 0.0, self.spec.max_prediction_s)
-            pred = self.rel_est + self.rel_rate * dt[..., None]
-            resid = z - pred
+            pred = self.q_est + self.w_est * dt[..., None]
+            resid = q - pred
             a, b = self.spec.alpha, self.spec.beta
-            new_r = pred + a * resid
-            new_v = self.rel_rate + (b / np.fmax(dt, 1e-3))[..., None] * resid
-            new_v = np.where((dt > 0)[..., None], new_v, self.rel_rate)
-            new_r = np.where(fresh[..., None], z, new_r)
-            new_v = np.where(fresh[..., None], 0.0, new_v)
-            self.rel_est = np.where(ok[..., None], new_r, self.rel_est)
-            self.rel_rate = np.where(ok[..., None], new_v, self.rel_rate)
+            new_q = pred + a * resid
+            new_w = self.w_est + (b / np.fmax(dt, 1e-3))[..., None] * resid
+            new_w = np.where((dt > 0)[..., None], new_w, self.w_est)
+            new_q = np.where(fresh[..., None], q, new_q)
+            new_w = np.where(fresh[..., None], own_v, new_w)             # prior: it moves like me
+            self.q_est = np.where(ok[..., None], new_q, self.q_est)
+            self.w_est = np.where(ok[..., None], new_w, self.w_est)
             self.t_rel_update = np.where(ok, stamp, self.t_rel_update)
         self.t_rel = np.where(ok, stamp, self.t_rel)
 
@@ -199,11 +214,19 @@ class MeasurementConditioner:
         # Heading now: the last heading advanced by the gyro over its age (bounded by the timeout).
         heading = self.heading + self.nu[..., 3] * np.clip(np.where(imu_ok, age_imu, 0.0), 0.0, s.imu_timeout_s)
         if s.filter:
+            # Dead-reckon the own position to t (compass axes) with the held DVL and heading.
+            own_v = self._own_velocity(heading)
+            if self.t_dr is not None:
+                self.dr = self.dr + own_v * max(t - self.t_dr, 0.0)
+            self.t_dr = t
             # Latency compensation: the latest measurement, moved to compass axes with the heading of its
             # stamp, advanced by the estimated relative velocity over its age, back to today's body frame.
             age = np.clip(np.where(np.isfinite(self.t_rel), t - self.t_rel, 0.0), 0.0, s.max_prediction_s)
-            compass = rotate(self.rel, phasor(self._heading_at(self.t_rel)))
-            compass += self.rel_rate * age[..., None]
+            if s.smooth:
+                compass = self.q_est + self.w_est * age[..., None] - self.dr[..., self.owner, :]
+            else:
+                compass = rotate(self.rel, phasor(self._heading_at(self.t_rel)))
+                compass += (self.w_est - own_v[..., self.owner, :]) * age[..., None]
             rel = rotate(compass, phasor(heading[..., self.owner]).conj())
         else:
             rel = self.rel
@@ -217,9 +240,9 @@ class MeasurementConditioner:
             v = self.nu[..., :3]
             world = np.stack([c * v[..., 0] - sn * v[..., 1], sn * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
             position = position + world * np.clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)[..., None]
-        rate = np.where(nb_ok[..., None], self.rel_rate, 0.0) if s.filter else None
+        nbr_v = np.where(nb_ok[..., None], self.w_est, 0.0) if s.filter else None
         m = Measurements(rel=rel, nu=self.nu.copy(), depth=self.depth.copy(), heading=heading, position=position,
-                         rel_ok=nb_ok, rel_rate=rate)
+                         rel_ok=nb_ok, nbr_velocity=nbr_v)
         self.health = Health(neighbour_ok=nb_ok, dvl_ok=age_dvl <= s.dvl_timeout_s, imu_ok=imu_ok,
                              depth_ok=age_depth <= s.depth_timeout_s, usbl_ok=usbl_ok,
                              age={"neighbour": age_rel, "dvl": age_dvl, "imu": age_imu, "depth": age_depth,

@@ -117,6 +117,31 @@ class Graph:
                 row.append(self.edge_index(i, j))
         return np.array(owner, dtype=np.intp), np.array(other, dtype=np.intp), np.array(row, dtype=np.intp)
 
+    def hops_from(self, root: int) -> np.ndarray:
+        """Hop count of every vehicle from ``root`` (breadth-first; -1 if unreachable)."""
+        hops = np.full(self.n, -1, dtype=np.intp)
+        hops[root] = 0
+        frontier = [root]
+        while frontier:
+            nxt = []
+            for i in frontier:
+                for j in self.neighbours(i):
+                    if hops[j] < 0:
+                        hops[j] = hops[i] + 1
+                        nxt.append(j)
+            frontier = nxt
+        return hops
+
+    def upstream(self, root: int) -> np.ndarray:
+        """(H,) bool over :meth:`half_edges`: the neighbour is one hop closer to ``root`` than the owner.
+
+        These half-edges form an acyclic graph towards the leader: a follower copying the motion of its
+        upstream neighbours only never feeds its own motion back to itself.
+        """
+        hops = self.hops_from(root)
+        owner, other, _ = self.half_edges()
+        return (hops[other] >= 0) & (hops[other] < hops[owner])
+
     def is_connected(self) -> bool:
         """Whether every vehicle is reachable from vehicle 0."""
         seen = {0}
@@ -173,6 +198,10 @@ class RigidityReport:
     """A vertex set spanning more edges than dim*k - dim(dim+1)/2 (empty if none)."""
     bracing_edges: tuple[tuple[int, int], ...] = ()
     """Edges whose addition would raise the rank (suggested fixes when flexible)."""
+    rigid_part: tuple[int, ...] = ()
+    """When flexible: the largest set of vehicles found held rigidly together (empty when rigid)."""
+    flexible_part: tuple[int, ...] = ()
+    """When flexible: the vehicles that can move relative to ``rigid_part`` without changing any edge length."""
 
     @property
     def infinitesimally_rigid(self) -> bool:
@@ -190,10 +219,15 @@ class RigidityReport:
             fix = ""
             if self.bracing_edges:
                 fix = "; e.g. add edge " + " or ".join(f"({i}, {j})" for i, j in self.bracing_edges[:3])
+            part = ""
+            if self.flexible_part:
+                part = (f"; the flexible part: vehicle{'s' if len(self.flexible_part) > 1 else ''} "
+                        f"{', '.join(map(str, self.flexible_part))} can move relative to vehicles "
+                        f"{', '.join(map(str, self.rigid_part))} without changing any measured distance")
             out.append(
                 f"not infinitesimally rigid in {self.dim}D: rigidity matrix rank {self.rank}, "
                 f"needed {self.required_rank} ({self.dim}n-{rigid_dof(self.dim)}); "
-                f"{dof} non-trivial flex{'es' if dof > 1 else ''} left{fix}"
+                f"{dof} non-trivial flex{'es' if dof > 1 else ''} left{part}{fix}"
             )
         if self.over_braced:
             k = len(self.over_braced)
@@ -341,8 +375,42 @@ def rigidity_report(graph: Graph, dim: int, p: np.ndarray | None = None, tol: fl
                 bracing.append((i, j))
                 if len(bracing) >= 3:
                     break
+    rigid_part, flexible_part = _flexible_part(graph, positions, rank) if rank < req_rank else ((), ())
     return RigidityReport(dim=dim, rank=rank, required_rank=req_rank, edges=graph.m,
-                          required_edges=req_edges, over_braced=over, bracing_edges=tuple(bracing))
+                          required_edges=req_edges, over_braced=over, bracing_edges=tuple(bracing),
+                          rigid_part=rigid_part, flexible_part=flexible_part)
+
+
+def _flexible_part(graph: Graph, positions: np.ndarray, rank: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(rigid cluster, the rest) of a flexible framework, grown greedily from its best-connected vertex.
+
+    A vertex joins the cluster when bracing it to every cluster member leaves the rank unchanged
+    (its distances to the cluster are already implied by the edges).
+    """
+    R = graph.rigidity_matrix(positions)
+    n, dim = positions.shape
+    degree = np.bincount(np.asarray(graph.edges, dtype=np.intp).ravel(), minlength=n) if graph.edges else np.zeros(n)
+    cluster = [int(np.argmax(degree))]
+
+    def row(i: int, j: int) -> np.ndarray:
+        r = np.zeros(n * dim)
+        d = positions[i] - positions[j]
+        r[i * dim:(i + 1) * dim] = d
+        r[j * dim:(j + 1) * dim] = -d
+        return r
+
+    changed = True
+    while changed:
+        changed = False
+        for v in range(n):
+            if v in cluster:
+                continue
+            trial = np.vstack([R] + [row(v, c) for c in cluster])
+            if np.linalg.matrix_rank(trial) == rank:
+                cluster.append(v)
+                changed = True
+    rigid = tuple(sorted(cluster))
+    return rigid, tuple(v for v in range(n) if v not in cluster)
 
 
 def require_minimally_rigid(graph: Graph, dim: int, p: np.ndarray | None = None, what: str = "graph") -> RigidityReport:

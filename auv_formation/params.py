@@ -39,8 +39,7 @@ def controller_from_section(s: Section) -> ControllerSpec:
                   k_P=g.number("k_P", Gains.k_P, low=0, low_open=True),
                   k_V=g.number("k_V", Gains.k_V, low=0, low_open=True),
                   k_I=g.number("k_I", Gains.k_I, low=0),
-                  k_C=g.number("k_C", Gains.k_C, low=0),
-                  k_Vi=g.number("k_Vi", Gains.k_Vi, low=0))
+                  k_Vi=g.number("k_Vi", Gains.k_Vi, low=0), k_F=g.number("k_F", Gains.k_F, low=0))
     g.close()
     v = s.section("velocity_funnel")
     vd = VelocityFunnelSpec()
@@ -70,7 +69,7 @@ def controller_from_section(s: Section) -> ControllerSpec:
     lim.close()
     ms = s.section("measurements")
     md = ConditionerSpec()
-    meas = ConditionerSpec(filter=ms.boolean("filter", md.filter),
+    meas = ConditionerSpec(filter=ms.boolean("filter", md.filter), smooth=ms.boolean("smooth", md.smooth),
                            alpha=ms.number("alpha", md.alpha, low=0, low_open=True, high=1),
                            neighbour_timeout_s=ms.number("neighbour_timeout_s", md.neighbour_timeout_s, low=0, low_open=True, unit="s"),
                            dvl_timeout_s=ms.number("dvl_timeout_s", md.dvl_timeout_s, low=0, low_open=True, unit="s"),

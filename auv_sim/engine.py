@@ -26,7 +26,7 @@ from auv_formation.control import FormationController
 from auv_formation.estimation import MeasurementConditioner
 from auv_sim.current import OceanCurrent
 from auv_sim.metrics import RunRecord
-from auv_sim.model import LBV150Params, PlantArrays, dynamics_accel, ground_velocity, relative_velocity, rk4_step
+from auv_sim.model import LBV150Params, PlantArrays, dynamics_accel, ground_velocity, relative_velocity, integrate
 from auv_sim.scenario import Scenario
 from auv_sim.sensors import SensorModel, SensorSuite, feed
 
@@ -137,7 +137,8 @@ class Simulation:
         leader[sc.leader] = True
         self._ref = None
         self.controller = FormationController(sc.controller, self.owner, sc.formation.d_star()[self.row], leader,
-                                              reference=self._reference, batch_shape=B)
+                                              reference=self._reference, batch_shape=B,
+                                              upstream=g.upstream(sc.leader))
         self.sensors = SensorModel(self.owner, self.other, n, sc.controller.funnel.sensing_range)
         self.ideal = sc.sensors.ideal and not sc.controller.measurements.filter
         if not self.ideal:
@@ -207,7 +208,7 @@ class Simulation:
             u = plant.input_acceleration(u)
             for j in range(sub):
                 i = i0 + 2 * j
-                x = rk4_step(dynamics_accel, t + j * h, x, h, u, plant, (water[i], water[i + 1], water[i + 2]))
+                x = integrate(dynamics_accel, t + j * h, x, h, u, plant, (water[i], water[i + 1], water[i + 2]))
         wall = time.perf_counter() - start
         self.x = x
         return sink.finish(wall)

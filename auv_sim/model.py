@@ -35,6 +35,7 @@ batch of fleets) is about 130 NumPy calls.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -212,6 +213,43 @@ def rk4_step(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, u
     k = f(t + dt, x + dt * k, u, plant, water[2])
     out += (dt / 6.0) * k
     return out
+
+
+#: Largest step times damping rate ``h * lambda`` that :func:`integrate` lets one RK4 step take. RK4 is
+#: unstable beyond 2.78 on the real axis and inaccurate well before; the LBV150's yaw (I_z = 0.16 kg m^2,
+#: quadratic damping) reaches lambda = 90 1/s at full torque, 2.3 times the stability limit at 25 Hz.
+MAX_STEP_STIFFNESS = 1.5
+
+
+def stiffness(x: np.ndarray, plant: PlantArrays) -> float:
+    """Largest damping rate of the fleet's velocity dynamics at state ``x`` [1/s] (the Jacobian's diagonal)."""
+    return float(np.max(plant.d_lin + 2.0 * plant.d_quad * np.abs(x[U:])))
+
+
+def integrate(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, u: np.ndarray,
+              plant: PlantArrays, water: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """:func:`rk4_step` over ``dt``, split into as many equal RK4 steps as the state's stiffness needs.
+
+    One step when ``dt * stiffness <= MAX_STEP_STIFFNESS`` (the usual case, same result as
+    :func:`rk4_step`); otherwise ``m`` steps, the current interpolated between its three samples.
+    A fast-spinning vehicle therefore never makes the integration blow up.
+    """
+    lam = stiffness(x, plant)
+    m = int(math.ceil(dt * lam / MAX_STEP_STIFFNESS)) if math.isfinite(lam) else 1
+    if m <= 1:
+        return rk4_step(f, t, x, dt, u, plant, water)
+    h = dt / m
+    w0, w1, w2 = water
+
+    def at(frac: float) -> np.ndarray:           # piecewise linear through t, t + dt/2, t + dt
+        if frac <= 0.5:
+            return w0 + (w1 - w0) * (2.0 * frac)
+        return w1 + (w2 - w1) * (2.0 * frac - 1.0)
+
+    for j in range(m):
+        a = j / m
+        x = rk4_step(f, t + j * h, x, h, u, plant, (at(a), at(a + 0.5 / m), at(a + 1.0 / m)))
+    return x
 
 
 def ground_velocity(x: np.ndarray, water: np.ndarray) -> np.ndarray:

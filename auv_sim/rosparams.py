@@ -33,7 +33,7 @@ def controller_section(sc: Scenario) -> dict:
         "dims": c.dims, "rate_hz": float(c.rate_hz),
         "funnel.safety_distance_m": c.funnel.safety_distance, "funnel.sensing_range_m": c.funnel.sensing_range,
         "funnel.steady_state_error_m": c.funnel.steady_state_error, "funnel.decay_rate_per_s": c.funnel.decay_rate,
-        "gains.k_E": c.gains.k_E, "gains.k_P": c.gains.k_P, "gains.k_V": c.gains.k_V, "gains.k_I": c.gains.k_I, "gains.k_C": c.gains.k_C, "gains.k_Vi": c.gains.k_Vi,
+        "gains.k_E": c.gains.k_E, "gains.k_P": c.gains.k_P, "gains.k_V": c.gains.k_V, "gains.k_I": c.gains.k_I, "gains.k_F": c.gains.k_F, "gains.k_Vi": c.gains.k_Vi,
         "velocity_funnel.rho_inf_mps": list(c.velocity_funnel.rho_inf),
         "velocity_funnel.decay_rate_per_s": c.velocity_funnel.decay_rate,
         "velocity_funnel.initial_margin": c.velocity_funnel.initial_margin,
@@ -43,7 +43,8 @@ def controller_section(sc: Scenario) -> dict:
         "depth.k_d": c.depth.k_d, "depth.integral_limit_n": c.depth.integral_limit,
         "limits.max_speed_mps": c.limits.max_speed, "limits.max_force_n": list(c.limits.max_force),
         "limits.max_torque_nm": c.limits.max_torque,
-        "measurements.filter": c.measurements.filter, "measurements.alpha": c.measurements.alpha,
+        "measurements.filter": c.measurements.filter, "measurements.smooth": c.measurements.smooth,
+        "measurements.alpha": c.measurements.alpha,
         "measurements.neighbour_timeout_s": c.measurements.neighbour_timeout_s,
         "measurements.dvl_timeout_s": c.measurements.dvl_timeout_s,
         "measurements.imu_timeout_s": c.measurements.imu_timeout_s,
@@ -77,12 +78,16 @@ def ros_parameters(sc: Scenario, lockstep: bool = False, mission_start_s: float 
     out = {"/**": {"ros__parameters": shared}}
     g = sc.formation.graph
     d_star = sc.formation.d_star()
+    hops = g.hops_from(sc.leader)
     for i in range(sc.n):
         nbrs = g.neighbours(i)
         out[f"/{vehicle_name(i)}/controller"] = {"ros__parameters": {
             "vehicle": vehicle_name(i), "leader": i == sc.leader,
             "neighbours": [vehicle_name(j) for j in nbrs],
             "desired_distances_m": [float(d_star[g.edge_index(i, j)]) for j in nbrs]}}
+        upstream = [vehicle_name(j) for j in nbrs if 0 <= hops[j] < hops[i]]
+        if upstream:        # (the leader has none; an empty array has no ROS type)
+            out[f"/{vehicle_name(i)}/controller"]["ros__parameters"]["feedforward_from"] = upstream
     out["/simulator"] = {"ros__parameters": {
         "scenario": scenario_path or sc.source, "mode": mode, "rate": float(rate), "duration_s": float(duration_s),
         "mission_start_s": start}}

@@ -48,9 +48,9 @@ from auv_formation.ros import (CLOCK_QOS, COMMAND_QOS, CURRENT_TOPIC, MARKERS_TO
                                SIM_STATUS_TOPIC, WORLD_FRAME, Topics, body_frame, depth_to_pressure, finite, quiet_publisher,
                                to_ns, to_time, vehicle_name, yaw_to_quaternion)
 from auv_sim.current import OceanCurrent
-from auv_sim.model import PlantArrays, dynamics_accel, ground_velocity, relative_velocity, rk4_step
+from auv_sim.model import PlantArrays, dynamics_accel, ground_velocity, relative_velocity, integrate
 from auv_sim.scenario import DEFAULT_CONFIG, Scenario, load_scenario
-from auv_sim.sensors import SensorModel
+from auv_sim.sensors import SensorModel, SensorSuite
 
 
 class SimulationError(FormationError):
@@ -96,6 +96,11 @@ class SimulatorNode(Node):
         g = sc.formation.graph
         self.owner, self.other, self.row = g.half_edges()
         self.sensors = SensorModel(self.owner, self.other, sc.n, sc.controller.funnel.sensing_range)
+        # Realistic sensors, seeded like the batch study's (same draws for the same scenario).
+        self.suite = (None if sc.sensors.ideal else
+                      SensorSuite(sc.sensors, self.sensors, sc.n, sc.control_period, np.random.default_rng(sc.seed + 3)))
+        self.thruster_limits = sc.thrusters.limits()
+        self.thrusters_off = [(f.vehicle, f.at_s) for f in sc.faults if f.kind == "thrusters_off"]
         self.plant = PlantArrays(sc.plant, (sc.n,))
         self.current = OceanCurrent(sc.current, np.random.default_rng(sc.seed + 1))
         self.funnel = sc.controller.funnel.for_distances(sc.formation.d_star())
@@ -190,8 +195,7 @@ class SimulatorNode(Node):
                 self.get_logger().warn(f"ignored a command for {self.names[i]} (frame {msg.header.frame_id!r})",
                                        throttle_duration_sec=5.0)
                 return
-            lim = np.array([*self.sc.controller.limits.max_force, self.sc.controller.limits.max_torque])
-            self.tau[:, i] = np.clip(values, -lim, lim)     # actuators saturate whatever is asked
+            self.tau[:, i] = np.clip(values, -self.thruster_limits, self.thruster_limits)  # thrusters saturate
             stamp = to_ns(msg.header.stamp)
             self.cmd_stamp[i] = stamp
             sent = self._sent_wall.get(stamp)
@@ -243,44 +247,50 @@ class SimulatorNode(Node):
         ns = self.t_ns
         stamp = to_time(ns)
         water = self._water(t)
-        m, dist = self.sensors.measure(self.x, water)
+        streams, dist = self._sample(t, ns, water)
         self._sent_wall[ns] = time.monotonic()
         if len(self._sent_wall) > 1000:
             self._sent_wall.pop(next(iter(self._sent_wall)))
-        rel = m.rel.tolist()
+        mask, value, when = streams["neighbour"]
         for h, pub in enumerate(self.neighbour_pubs):
-            if m.rel_ok[h]:
+            if mask[h]:
                 msg = self._nb_msgs[h]
-                msg.header.stamp = stamp
+                msg.header.stamp = when[h]
                 pt = msg.point
-                pt.x, pt.y, pt.z = rel[h]
+                pt.x, pt.y, pt.z = value[h]
                 self._publish(pub, msg)
-        nu = m.nu.tolist()
         nu_true = ground_velocity(self.x, water).T.tolist()
         x = self.x.T.tolist()
+        dvl_m, dvl_v, dvl_t = streams["dvl"]
+        imu_m, imu_v, imu_t = streams["imu"]
+        dep_m, dep_v, dep_t = streams["depth"]
+        usb_m, usb_v, usb_t = streams["usbl"]
         for i in range(self.n):
             p = self.pubs[i]
             msgs = self._msgs[i]
             xi = x[i]
-            dvl = msgs["dvl"]
-            dvl.header.stamp = stamp
-            lin = dvl.twist.twist.linear
-            lin.x, lin.y, lin.z = nu[i][:3]
-            self._publish(p["dvl"], dvl)
-            imu = msgs["imu"]
-            imu.header.stamp = stamp
-            q = imu.orientation
-            q.x, q.y, q.z, q.w = yaw_to_quaternion(xi[3])
-            imu.angular_velocity.z = nu[i][3]
-            self._publish(p["imu"], imu)
-            pr = msgs["pressure"]
-            pr.header.stamp = stamp
-            pr.fluid_pressure = depth_to_pressure(xi[2])
-            self._publish(p["pressure"], pr)
-            if "usbl" in p:
+            if dvl_m[i]:
+                dvl = msgs["dvl"]
+                dvl.header.stamp = dvl_t[i]
+                lin = dvl.twist.twist.linear
+                lin.x, lin.y, lin.z = dvl_v[i]
+                self._publish(p["dvl"], dvl)
+            if imu_m[i]:
+                imu = msgs["imu"]
+                imu.header.stamp = imu_t[i]
+                q = imu.orientation
+                q.x, q.y, q.z, q.w = yaw_to_quaternion(imu_v[i][0])
+                imu.angular_velocity.z = imu_v[i][1]
+                self._publish(p["imu"], imu)
+            if dep_m[i]:
+                pr = msgs["pressure"]
+                pr.header.stamp = dep_t[i]
+                pr.fluid_pressure = depth_to_pressure(dep_v[i])
+                self._publish(p["pressure"], pr)
+            if "usbl" in p and usb_m[i]:
                 u = msgs["usbl"]
-                u.header.stamp = stamp
-                u.point.x, u.point.y, u.point.z = xi[0], xi[1], xi[2]
+                u.header.stamp = usb_t[i]
+                u.point.x, u.point.y, u.point.z = usb_v[i]
                 self._publish(p["usbl"], u)
             gt = msgs["gt"]
             gt.header.stamp = stamp
@@ -308,6 +318,34 @@ class SimulatorNode(Node):
                                                        for tp in self.sensor_topics[i]])]
                 self._publish(self.pubs[i]["lockstep"], arr)
         self.publish_clock(ns)
+
+    def _sample(self, t: float, ns: int, water: np.ndarray) -> tuple[dict, np.ndarray]:
+        """Each sensor stream's (delivered mask, values, stamps) at this step, and the true neighbour distances.
+
+        Ideal sensors (the default) deliver every sample at once, stamped with the step; the scenario's
+        ``sensors:`` section adds noise, bias, latency, rate and dropout (:class:`SensorSuite`) and then
+        each message is stamped with its acquisition time.
+        """
+        if self.suite is None:
+            m, dist = self.sensors.measure(self.x, water)
+            stamp = to_time(ns)
+            every = [True] * self.n
+            nu = m.nu.tolist()
+            x = self.x.T.tolist()
+            streams = {"neighbour": (m.rel_ok.tolist(), m.rel.tolist(), [stamp] * len(self.owner)),
+                       "dvl": (every, [v[:3] for v in nu], [stamp] * self.n),
+                       "imu": (every, [(xi[3], v[3]) for xi, v in zip(x, nu)], [stamp] * self.n),
+                       "depth": (every, [xi[2] for xi in x], [stamp] * self.n),
+                       "usbl": (every, [xi[:3] for xi in x], [stamp] * self.n)}
+            return streams, dist
+        deliveries, dist = self.suite.sample(t, self.x, water)
+        streams = {}
+        for name, key in (("neighbour", "neighbour"), ("dvl", "dvl"), ("imu", "imu"), ("depth", "depth"),
+                          ("usbl", "usbl")):
+            d = deliveries[key]
+            stamps = [to_time(self.t0_ns + int(round(s * 1e9))) for s in np.asarray(d.stamp).ravel()]
+            streams[name] = (d.mask.tolist(), d.value.tolist(), stamps)
+        return streams, dist
 
     def _markers(self, stamp, dist: np.ndarray) -> MarkerArray:
         arr = MarkerArray()
@@ -361,12 +399,17 @@ class SimulatorNode(Node):
     def advance(self) -> None:
         """Integrate one control period with the held commands, publishing /clock at each physics step."""
         h = self.dt_ns * 1e-9 / self.sub
-        u = self.plant.input_acceleration(self.tau)
         t = self.mission_time
+        tau = self.tau
+        for vehicle, at in self.thrusters_off:
+            if t >= at:
+                tau = tau.copy()
+                tau[:, vehicle] = 0.0                   # dead thrusters: it drifts with the current
+        u = self.plant.input_acceleration(tau)
         for j in range(self.sub):
             tj = t + j * h
             water = (self._water(tj), self._water(tj + 0.5 * h), self._water(tj + h))
-            self.x = rk4_step(dynamics_accel, tj, self.x, h, u, self.plant, water)
+            self.x = integrate(dynamics_accel, tj, self.x, h, u, self.plant, water)
             if j < self.sub - 1:
                 self.publish_clock(self.t_ns + (j + 1) * self.dt_ns // self.sub)
         self.k += 1

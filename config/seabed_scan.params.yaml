@@ -8,7 +8,7 @@
     dims: 2
     rate_hz: 25.0
     funnel: {safety_distance_m: 0.4, sensing_range_m: 4.0, steady_state_error_m: 0.1, decay_rate_per_s: 0.2}
-    gains: {k_E: 0.03, k_P: 2.0, k_V: 14.0, k_I: 1.5, k_C: 0.0, k_Vi: 0.0}
+    gains: {k_E: 0.03, k_P: 2.0, k_V: 14.0, k_I: 1.5, k_F: 0.0, k_Vi: 0.0}
     velocity_funnel:
       rho_inf_mps: [0.4, 0.4, 0.4]
       decay_rate_per_s: 0.5
@@ -20,7 +20,7 @@
       max_speed_mps: 1.0
       max_force_n: [30.0, 30.0, 30.0]
       max_torque_nm: 5.0
-    measurements: {filter: false, alpha: 0.3, neighbour_timeout_s: 1.0, dvl_timeout_s: 1.0, imu_timeout_s: 0.5,
+    measurements: {filter: false, smooth: false, alpha: 0.3, neighbour_timeout_s: 1.0, dvl_timeout_s: 1.0, imu_timeout_s: 0.5,
       depth_timeout_s: 1.0, usbl_timeout_s: 2.0, max_future_s: 0.1, max_prediction_s: 0.5}
     trajectory:
       speed_mps: 0.5
@@ -49,23 +49,27 @@
     leader: false
     neighbours: [auv0, auv2, auv4]
     desired_distances_m: [0.7071067811865476, 1.0, 1.0]
+    feedforward_from: [auv0]
 /auv2/controller:
   ros__parameters:
     vehicle: auv2
     leader: false
     neighbours: [auv0, auv1, auv3]
     desired_distances_m: [0.7071067811865476, 1.0, 1.0]
+    feedforward_from: [auv0]
 /auv3/controller:
   ros__parameters:
     vehicle: auv3
     leader: false
     neighbours: [auv0, auv2, auv4]
     desired_distances_m: [0.7071067811865476, 1.0, 1.0]
+    feedforward_from: [auv0]
 /auv4/controller:
   ros__parameters:
     vehicle: auv4
     leader: false
     neighbours: [auv1, auv3]
     desired_distances_m: [1.0, 1.0]
+    feedforward_from: [auv1, auv3]
 /simulator:
   ros__parameters: {scenario: config/seabed_scan.yaml, mode: lockstep, rate: 1.0, duration_s: 0.0, mission_start_s: 0.04}

@@ -148,7 +148,103 @@ def test_controller_rejects_wrong_frames_and_non_finite_values_and_counts_them()
         fake.publish(node.mission_start_ns, {"auv0": (math.nan, 0.0, 0.0)})  # one NaN
         assert spin_until(ex, lambda: node.rejected >= 4)
         assert node.rejected == 4
-        assert not node._rel_seen.any()
+        assert node.conditioner.rejected["frame"] == 3 and node.conditioner.rejected["non_finite"] == 1
+        assert np.isinf(node.conditioner.t_rel).all()            # nothing was accepted
+
+
+def _direct(node):
+    """The node's handlers, called directly (no DDS): what a subscription would call."""
+    nb = {o: node._on_neighbour(k, node.topics.neighbour(o)) for k, o in enumerate(node.neighbours)}
+    return nb, node._on_dvl, node._on_imu, node._on_pressure
+
+
+def _msgs(node, ns, rel=REL, nu=(0.0, 0.0, 0.0, 0.0), psi=0.0, depth=10.0, frame=None):
+    stamp = to_time(ns)
+    frame = frame or node.frame
+    out = {}
+    for o, r in rel.items():
+        m = PointStamped()
+        m.header.stamp, m.header.frame_id = stamp, frame
+        m.point.x, m.point.y, m.point.z = r
+        out[o] = m
+    d = TwistWithCovarianceStamped()
+    d.header.stamp, d.header.frame_id = stamp, frame
+    d.twist.twist.linear.x, d.twist.twist.linear.y, d.twist.twist.linear.z = nu[:3]
+    i = Imu()
+    i.header.stamp, i.header.frame_id = stamp, frame
+    i.orientation.x, i.orientation.y, i.orientation.z, i.orientation.w = yaw_to_quaternion(psi)
+    i.angular_velocity.z = nu[3]
+    p = FluidPressure()
+    p.header.stamp, p.header.frame_id = stamp, frame
+    p.fluid_pressure = depth_to_pressure(depth)
+    return out, d, i, p
+
+
+def _feed(node, ns, **kw):
+    nb, on_dvl, on_imu, on_p = _direct(node)
+    rel, d, i, p = _msgs(node, ns, **kw)
+    on_imu(i)
+    for o, m in rel.items():
+        nb[o](m)
+    on_dvl(d)
+    on_p(p)
+
+
+def test_out_of_order_and_future_stamps_are_rejected_and_counted_in_the_status():
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex)
+        fake = FakeSensors(ctx, node.name, node.neighbours)
+        ex.add_node(fake.node)
+        assert spin_until(ex, lambda: fake.node.count_subscribers("/clock") > 0 and fake.dvl.get_subscription_count() > 0)
+        start = node.mission_start_ns
+        fake.tick(start + 1_000_000_000)
+        assert spin_until(ex, lambda: node.get_clock().now().nanoseconds == start + 1_000_000_000)
+        _feed(node, start + 1_000_000_000)
+        assert node.rejected == 0
+        _feed(node, start + 900_000_000)             # older than what was accepted: 6 out of order
+        assert node.conditioner.rejected["out_of_order"] == 6
+        _feed(node, start + 5_000_000_000)           # 4 s in the future of the node's clock
+        assert node.conditioner.rejected["future"] == 6
+        n0 = len(fake.status)
+        fake.tick(start + 1_040_000_000)
+        assert spin_until(ex, lambda: len(fake.status) > n0)
+        values = {kv.key: kv.value for kv in fake.status[-1].status[0].values}
+        assert values["rejected.out_of_order"] == "6" and values["rejected.future"] == "6"
+        assert values["rejected_messages"] == "12"
+
+
+def test_a_silent_neighbour_is_held_then_dropped_and_a_silent_dvl_stops_the_horizontal_thrust():
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex)
+        fake = FakeSensors(ctx, node.name, node.neighbours)
+        ex.add_node(fake.node)
+        assert spin_until(ex, lambda: fake.node.count_subscribers("/clock") > 0)
+        start = node.mission_start_ns
+        timeout = node.spec.measurements.neighbour_timeout_s
+        _feed(node, start, nu=(0.3, 0.1, 0.0, 0.0))
+        node._step(start + 200_000_000)              # 0.2 s later: everything held, all edges in the law
+        assert node.conditioner.health.neighbour_ok.all() and node.conditioner.health.dvl_ok.all()
+        # Everything but auv2 and the DVL keeps arriving.
+        t_ns = start
+        while (t_ns - start) * 1e-9 < timeout + 0.3:
+            t_ns += 40_000_000
+            nb, _, on_imu, on_p = _direct(node)
+            rel, _, i, p = _msgs(node, t_ns)
+            on_imu(i)
+            on_p(p)
+            for o in ("auv0", "auv4"):
+                nb[o](rel[o])
+        node._step(t_ns)
+        h = node.conditioner.health
+        assert list(h.neighbour_ok) == [True, False, True] and not h.dvl_ok[0]
+        assert spin_until(ex, lambda: any(to_ns(a.header.stamp) == t_ns for a in fake.status)
+                          and any(to_ns(c.header.stamp) == t_ns for c in fake.commands))
+        st = next(a for a in fake.status if to_ns(a.header.stamp) == t_ns).status[0]
+        assert st.level == DiagnosticStatus.ERROR
+        assert "auv2" in st.message and "dvl silent" in st.message, st.message
+        cmd = next(c for c in fake.commands if to_ns(c.header.stamp) == t_ns).wrench
+        assert cmd.force.x == 0.0 and cmd.force.y == 0.0       # the safe command: no horizontal thrust
+        assert math.isfinite(cmd.force.z) and math.isfinite(cmd.torque.z)
 
 
 def test_lockstep_controller_waits_for_every_announced_message_whatever_the_order():
@@ -183,3 +279,80 @@ def test_bad_parameters_are_refused_with_the_field(extra, message):
     with ros_context() as (ctx, ex, _):
         with pytest.raises(ConfigError, match=message):
             make_controller(ctx, ex, extra=extra)
+
+
+# --------------------------------------------------------------------------- fuzzing
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as hs  # noqa: E402
+
+_NUMBER = hs.one_of(hs.floats(-5.0, 5.0), hs.floats(allow_nan=True, allow_infinity=True),
+                    hs.sampled_from([0.0, 1e-300, -1e300, 1e300, math.nan, math.inf, -math.inf]))
+_STAMP_OFFSET = hs.one_of(hs.integers(-2_000_000_000, 2_000_000_000), hs.sampled_from([0, -10**12, 10**12]))
+_EVENT = hs.tuples(hs.sampled_from(["neighbour", "dvl", "imu", "pressure", "usbl", "step"]),
+                   hs.lists(_NUMBER, min_size=4, max_size=4), _STAMP_OFFSET, hs.booleans(),
+                   hs.integers(0, 2), hs.integers(1, 200))
+
+
+def _hostile(node, kind, vals, ns, good_frame, idx):
+    from auv_formation.ros import WORLD_FRAME
+    stamp = to_time(max(ns, 0))
+    frame = (WORLD_FRAME if kind == "usbl" else node.frame) if good_frame else "somewhere_else"
+    if kind in ("neighbour", "usbl"):
+        m = PointStamped()
+        m.point.x, m.point.y, m.point.z = vals[:3]
+    elif kind == "dvl":
+        m = TwistWithCovarianceStamped()
+        m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z = vals[:3]
+    elif kind == "imu":
+        m = Imu()
+        m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w = vals
+        m.angular_velocity.z = vals[0]
+    else:
+        m = FluidPressure()
+        m.fluid_pressure = vals[0] * 1e5
+    m.header.stamp, m.header.frame_id = stamp, frame
+    if kind == "neighbour":
+        node._on_neighbour(idx % len(node.neighbours), node.topics.neighbour(node.neighbours[idx % len(node.neighbours)]))(m)
+    elif kind == "usbl":
+        node._on_usbl(m)
+    else:
+        {"dvl": node._on_dvl, "imu": node._on_imu, "pressure": node._on_pressure}[kind](m)
+
+
+@pytest.mark.parametrize("vehicle", [0, FOLLOWER])
+def test_fuzzed_hostile_sensor_messages_never_raise_and_never_command_nan_or_beyond_the_limits(vehicle):
+    from auv_formation.estimation import MeasurementConditioner
+
+    with ros_context() as (ctx, ex, _):
+        params = ros_parameters(SC)
+        node = FormationControllerNode(context=ctx, namespace=f"/auv{vehicle}",
+                                       parameter_overrides=controller_overrides(params, vehicle))
+        sent: list[WrenchStamped] = []
+        node.thrust_pub.publish = sent.append      # capture the commands without DDS
+        node.status_pub.publish = lambda msg: None
+        limits = np.array([*node.spec.limits.max_force, node.spec.limits.max_torque])
+
+        @settings(max_examples=120, deadline=None, suppress_health_check=list(HealthCheck))
+        @given(events=hs.lists(_EVENT, min_size=1, max_size=40))
+        def run(events):
+            node.conditioner = MeasurementConditioner(node.spec.measurements, 1, np.zeros(len(node.neighbours), dtype=np.intp))
+            node._have = {k: False for k in node._have}
+            node.core.reset()
+            sent.clear()
+            t_ns = node.mission_start_ns
+            for kind, vals, offset, good_frame, idx, dt_ms in events:
+                if kind == "step":
+                    t_ns += dt_ms * 1_000_000
+                    node._step(t_ns)
+                else:
+                    _hostile(node, kind, vals, t_ns + offset, good_frame, idx)
+            t_ns += 40_000_000
+            node._step(t_ns)
+            assert sent, "every step publishes a command"
+            for w in sent:
+                tau = np.array([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z, w.wrench.torque.z])
+                assert np.all(np.isfinite(tau)), tau
+                assert np.all(np.abs(tau) <= limits), tau
+
+        run()
+        node.destroy_node()

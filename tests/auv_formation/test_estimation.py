@@ -1,0 +1,90 @@
+import math
+
+import numpy as np
+import pytest
+
+from auv_formation.control import ConditionerSpec, rotate, phasor
+from auv_formation.estimation import MeasurementConditioner
+
+ONE = np.array([True])
+
+
+def _conditioner(filter=False, **kw):
+    return MeasurementConditioner(ConditionerSpec(filter=filter, **kw), 1, np.zeros(1, dtype=np.intp))
+
+
+def test_non_finite_out_of_order_and_future_samples_are_rejected_and_counted():
+    c = _conditioner()
+    c.submit_dvl(ONE, np.array([[math.nan, 0.0, 0.0]]), np.array([0.0]), now=0.0)
+    c.submit_dvl(ONE, np.array([[0.1, 0.0, 0.0]]), np.array([math.inf]), now=0.0)
+    assert c.rejected["non_finite"] == 2
+    c.submit_dvl(ONE, np.array([[0.1, 0.0, 0.0]]), np.array([1.0]), now=1.0)
+    c.submit_dvl(ONE, np.array([[0.2, 0.0, 0.0]]), np.array([0.9]), now=1.0)     # older than the held one
+    c.submit_dvl(ONE, np.array([[0.2, 0.0, 0.0]]), np.array([1.0]), now=1.0)     # same stamp again
+    assert c.rejected["out_of_order"] == 2
+    c.submit_dvl(ONE, np.array([[0.3, 0.0, 0.0]]), np.array([5.0]), now=1.0)     # 4 s ahead of the clock
+    assert c.rejected["future"] == 1
+    assert c.nu[0, 0] == 0.1                                                     # only the good sample is held
+
+
+def test_stale_streams_make_the_command_safe():
+    c = _conditioner(dvl_timeout_s=0.5, imu_timeout_s=0.5, depth_timeout_s=0.5, neighbour_timeout_s=0.5)
+    c.submit_imu(ONE, np.array([0.2]), np.array([0.0]), np.array([0.0]), now=0.0)
+    c.submit_dvl(ONE, np.array([[0.1, 0.0, 0.0]]), np.array([0.0]), now=0.0)
+    c.submit_depth(ONE, np.array([10.0]), np.array([0.0]), now=0.0)
+    c.submit_neighbours(ONE, np.array([[1.0, 0.0, 0.0]]), np.array([0.0]), now=0.0)
+    _, h = c.measurements(0.4)                                  # held within the timeouts
+    assert h.neighbour_ok.all() and h.dvl_ok.all() and h.imu_ok.all() and h.depth_ok.all()
+    np.testing.assert_array_equal(h.axis_mask(), np.ones((1, 4)))
+    c.submit_imu(ONE, np.array([0.2]), np.array([0.0]), np.array([0.9]), now=0.9)
+    c.submit_depth(ONE, np.array([10.0]), np.array([0.9]), now=0.9)
+    m, h = c.measurements(1.0)                                  # DVL and the neighbour silent for 1 s
+    assert not h.dvl_ok[0] and not h.neighbour_ok[0] and h.imu_ok[0] and h.depth_ok[0]
+    np.testing.assert_array_equal(h.axis_mask(), [[0.0, 0.0, 1.0, 1.0]])   # no horizontal thrust
+    assert not m.rel_ok[0] and np.all(m.rel == 0.0)
+    assert h.age["dvl"][0] == pytest.approx(1.0)
+
+
+def _fly(latency=0.0, noise=0.0, seconds=12.0, dt=0.04, seed=0, filter=True):
+    """Own vehicle turning at 0.1 rad/s and moving at 0.3 m/s; a neighbour on a straight line at (0.2, -0.25) m/s."""
+    rng = np.random.default_rng(seed)
+    c = _conditioner(filter=filter, alpha=0.15, max_prediction_s=0.5)
+    v_nbr = np.array([0.2, -0.25, 0.0])
+    errs, rel_errs = [], []
+    for k in range(int(seconds / dt)):
+        t = k * dt
+        psi = 0.1 * t
+        p_own = np.array([0.3 * math.sin(0.1 * t) / 0.1, 0.3 * (1 - math.cos(0.1 * t)) / 0.1, 0.0])  # arc
+        v_own_world = np.array([0.3 * math.cos(psi), 0.3 * math.sin(psi), 0.0])
+        s = max(t - latency, 0.0)
+        psi_s = 0.1 * s
+        p_own_s = np.array([0.3 * math.sin(0.1 * s) / 0.1, 0.3 * (1 - math.cos(0.1 * s)) / 0.1, 0.0])
+        p_nbr_s = np.array([1.0, 0.5, 0.0]) + v_nbr * s
+        rel_s = rotate((p_nbr_s - p_own_s)[None, :], phasor(np.array([psi_s])).conj())[0]
+        rel_s = rel_s + rng.normal(0.0, noise, 3)
+        c.submit_imu(ONE, np.array([psi_s]), np.array([0.1]), np.array([s]), now=t)
+        c.submit_dvl(ONE, rotate(v_own_world[None, :], phasor(np.array([psi])).conj()), np.array([t]), now=t)
+        c.submit_neighbours(ONE, rel_s[None, :], np.array([s]), now=t)
+        m, _ = c.measurements(t)
+        if t > seconds / 2:
+            if filter:
+                errs.append(np.linalg.norm(m.nbr_velocity[0, :2] - v_nbr[:2]))
+            p_nbr = np.array([1.0, 0.5, 0.0]) + v_nbr * t
+            true_rel = rotate((p_nbr - p_own)[None, :], phasor(np.array([psi])).conj())[0]
+            rel_errs.append(np.linalg.norm(m.rel[0, :2] - true_rel[:2]))
+    return np.array(errs), np.array(rel_errs)
+
+
+def test_neighbour_velocity_is_estimated_from_relative_positions_and_the_own_dvl():
+    errs, _ = _fly(noise=0.01)
+    # 1 cm noise on every relative fix; the estimate of the neighbour's velocity over ground is quiet.
+    assert errs.max() < 0.03, errs.max()
+    assert np.sqrt(np.mean(errs ** 2)) < 0.015
+
+
+def test_filter_compensates_measurement_latency():
+    _, late = _fly(latency=0.2, noise=0.0)
+    _, raw = _fly(latency=0.2, noise=0.0, filter=False)
+    # Without the filter the law sees the 0.2 s old relative position: off by about |v_rel| * 0.2 s.
+    assert raw.min() > 0.04
+    assert late.max() < 0.01, late.max()
