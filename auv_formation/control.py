@@ -177,6 +177,30 @@ class Limits:
 
 
 @dataclass(frozen=True)
+class AvoidanceSpec:
+    """Collision avoidance from the proximity sonar: any vehicle closer than ``radius`` pushes the vehicle away.
+
+    The paper's funnels keep *neighbours* apart; vehicles that do not measure each other are kept apart
+    by rigidity alone, which a lost vehicle breaks (its survivors' graph becomes flexible and can fold).
+    The push is ``gain * (1 / gap - 1 / (radius - d_safe))`` away from the contact, with ``gap = r - d_safe``
+    floored at ``min_gap``; zero beyond ``radius`` (so the paper's study, whose closest pair stays above
+    it, is unchanged).
+    """
+
+    radius: float = 0.6
+    """Distance below which a contact pushes [m] (0: off); must exceed the safety distance."""
+    gain: float = 0.2
+    """[m^2/s]."""
+    min_gap: float = 0.02
+    """Floor of r - d_safe in the push [m]: bounds its gain so the sampled loop cannot chatter."""
+
+    def __post_init__(self) -> None:
+        _finite("avoidance.radius_m", self.radius, nonneg=True)
+        _finite("avoidance.gain", self.gain, nonneg=True)
+        _finite("avoidance.min_gap_m", self.min_gap, positive=True)
+
+
+@dataclass(frozen=True)
 class FunnelSpec:
     """Distance-funnel specification shared by all edges (paper: 0.4 m, 4 m, 0.1 m, 1/5 s^-1)."""
 
@@ -184,6 +208,10 @@ class FunnelSpec:
     sensing_range: float = 4.0
     steady_state_error: float = 0.1
     decay_rate: float = 0.2
+    give_up_after_s: float = 3.0
+    """An edge measured outside its funnel for this long is dropped from the law (0: never). A neighbour
+    whose thrusters died drifts away; without this its neighbours would chase it, and a vehicle cannot
+    tell a dead neighbour from a slow one. The status names every edge given up, and when."""
 
     def for_distances(self, d_star: np.ndarray) -> DistanceFunnel:
         return DistanceFunnel(np.asarray(d_star, dtype=float), self.safety_distance, self.sensing_range,
@@ -239,6 +267,14 @@ class ControllerSpec:
     depth: DepthSpec = field(default_factory=DepthSpec)
     limits: Limits = field(default_factory=Limits)
     measurements: ConditionerSpec = field(default_factory=ConditionerSpec)
+    avoidance: AvoidanceSpec = field(default_factory=AvoidanceSpec)
+
+    def check_avoidance(self) -> None:
+        """Raise unless the avoidance radius exceeds the safety distance (call after the funnel checks)."""
+        if self.avoidance.radius and self.avoidance.radius <= self.funnel.safety_distance:
+            raise ConfigError(
+                f"controller.avoidance.radius_m = {self.avoidance.radius}: must exceed funnel.safety_distance_m = "
+                f"{self.funnel.safety_distance} (or be 0 to switch avoidance off); e.g. 1.5 x the safety distance")
 
     def __post_init__(self) -> None:
         if self.dims not in (2, 3):
@@ -291,6 +327,25 @@ def formation_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.nd
     if rel_ok is not None:
         xi *= rel_ok
     return S @ (rel * xi[..., None]), e
+
+
+def avoidance_velocity(contacts: np.ndarray, ok: np.ndarray, safety: float, spec: AvoidanceSpec) -> np.ndarray:
+    """Push away from every contact closer than ``spec.radius`` (..., n, d) [m/s, body frame].
+
+    contacts : (..., n, C, d) relative positions of nearby vehicles [m, body frame of each owner];
+    ok : (..., n, C) bool, usable contacts.
+    """
+    if contacts.shape[-1] == 2:
+        r = np.hypot(contacts[..., 0], contacts[..., 1])
+    else:
+        r = np.sqrt(np.einsum("...i,...i->...", contacts, contacts))
+    near = ok & (r < spec.radius)
+    if not near.any():
+        return np.zeros(contacts.shape[:-2] + contacts.shape[-1:])
+    gap = np.fmax(r - safety, spec.min_gap)
+    push = spec.gain * (1.0 / gap - 1.0 / (spec.radius - safety))
+    push = np.where(near, push, 0.0) / np.fmax(r, 1e-6)
+    return -(contacts * push[..., None]).sum(axis=-2)
 
 
 def phasor(psi: np.ndarray) -> np.ndarray:
@@ -397,6 +452,11 @@ class Measurements:
     """Absolute position (..., n, 3) [m, NED]; only the leader's row is used (USBL)."""
     rel_ok: np.ndarray | None = None
     """Usable neighbour measurements (..., H) bool; None means all."""
+    contacts: np.ndarray | None = None
+    """Proximity sonar contacts (..., n, C, 3) [m, body frame FRD of the owner]: any vehicle nearby,
+    unlabelled (None: no proximity sonar)."""
+    contacts_ok: np.ndarray | None = None
+    """(..., n, C) bool."""
     nbr_velocity: np.ndarray | None = None
     """Estimated velocity over ground of each measured neighbour (..., H, 3) [m/s, compass axes: north, east,
     down], if filtered (see :mod:`auv_formation.estimation`)."""
@@ -483,6 +543,8 @@ class FormationController:
         if self.owner.size and (self.owner.min() < 0 or self.owner.max() >= self.n):
             raise ConfigError(f"half-edge owners must be in 0..{self.n - 1}, got {self.owner.tolist()}")
         self.funnel = spec.funnel.for_distances(d_star)
+        lo0, hi0 = self.funnel.bounds(0.0)
+        self._w0 = float(min(lo0.min(initial=np.inf), hi0.min(initial=np.inf)) - self.funnel.rho_inf) if lo0.size else 0.0
         if self.leader.any() and reference is None:
             raise ConfigError("trajectory: the leader needs a reference trajectory")
         self.reference = reference
@@ -518,9 +580,21 @@ class FormationController:
         self.velocity_integral = np.zeros(shape + (self._dims,))
         self._saturated = np.zeros(shape, dtype=bool)
         self.velocity_force_integral = np.zeros(shape + (self._dims,))
+        H = self.batch_shape + (len(self.owner),)
+        self.outside_time = np.zeros(H)
+        """How long each half-edge has been measured outside its funnel [s]."""
+        self.given_up = np.zeros(H, dtype=bool)
+        """Half-edges dropped from the law (outside their funnel longer than ``funnel.give_up_after_s``)."""
+        self._any_outside = False
+        self._any_given_up = False
         """Velocity-loop integral force (k_Vi) [N, body axes]."""
         """Followers' learned drift velocity [m/s, compass axes: north, east (, down)]."""
         self.last_t: float | None = None
+
+    def _narrowest(self, t: float) -> float:
+        """Smallest funnel width over every edge and side at time t [m] (a cheap pre-check for breaches)."""
+        f = self.funnel
+        return self._w0 * math.exp(-f.decay_rate * max(t, 0.0)) + f.rho_inf
 
     def velocity_funnel(self, t: float | np.ndarray) -> np.ndarray:
         """rho_v(t) (..., n, dims) [m/s], or (K, ..., n, dims) for an array of K times; requires a first step."""
@@ -543,7 +617,22 @@ class FormationController:
         dt = 0.0 if self.last_t is None else max(t - self.last_t, 0.0)
         self.last_t = t
         rho_lo, rho_hi = self.funnel.bounds(t)
-        v_d, e = formation_velocity(m.rel[..., :d], m.rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
+        rel_ok = m.rel_ok
+        give_up = spec.funnel.give_up_after_s
+        if give_up > 0.0 and self._any_given_up:
+            rel_ok = ~self.given_up if rel_ok is None else rel_ok & ~self.given_up
+        v_d, e = formation_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
+        if give_up > 0.0 and (self._any_outside or float(np.abs(e).max(initial=0.0)) >= self._narrowest(t)):
+            outside = (e <= -rho_lo) | (e >= rho_hi)
+            if m.rel_ok is not None:
+                outside &= m.rel_ok
+            if True:
+                self.outside_time = np.where(outside, self.outside_time + dt, 0.0)
+                self._any_outside = bool(outside.any())
+                newly = (self.outside_time > give_up) & ~self.given_up
+                if newly.any():
+                    self.given_up |= newly
+                    self._any_given_up = True
         heading = phasor(m.heading)
         # Terms the vehicle holds in compass axes (north, east; from its own heading only), rotated
         # into its body frame at once: the followers' learned drift velocity and the leader's tracking.
@@ -578,8 +667,15 @@ class FormationController:
             compass[..., li, :] = track
         if compass is not None:
             v_d += rotate(compass, heading.conj())
-        speed_limited = _norm(v_d) > spec.limits.max_speed
-        v_d = limit_norm(v_d, spec.limits.max_speed)
+        vmax = spec.limits.max_speed
+        speed = _norm(v_d)
+        speed_limited = speed > vmax
+        v_d *= (vmax / np.fmax(speed, vmax))[..., None]
+        if m.contacts is not None and spec.avoidance.radius > 0.0:
+            # After the formation's speed limit, so a push away always wins over the formation's pull.
+            ok = np.ones(m.contacts.shape[:-1], dtype=bool) if m.contacts_ok is None else m.contacts_ok
+            v_d += avoidance_velocity(m.contacts[..., :d], ok, spec.funnel.safety_distance, spec.avoidance)
+            v_d = limit_norm(v_d, spec.limits.max_speed)
         nu = m.nu
         v_err = nu[..., :d] - v_d
         if self.rho_v0 is None:
@@ -606,11 +702,12 @@ class FormationController:
             tau[..., 2], new_integral = depth_pid(m.depth, nu[..., 2], integral, dt, spec.depth)
             self.depth_integral = new_integral if health is None else np.where(health.depth_ok, new_integral, integral)
         tau[..., 3] = yaw_torque(v_d, nu[..., 3], spec.yaw)
-        self._saturated = (np.abs(tau[..., 0]) >= self._limits[0]) | (np.abs(tau[..., 1]) >= self._limits[1]) | speed_limited
+        self._saturated = (np.abs(tau[..., :2]) >= self._limits[:2]).any(axis=-1)
+        self._saturated |= speed_limited
         saturate(tau, self._limits)
         if health is not None:
             tau *= health.axis_mask()
-        return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, m.rel_ok)
+        return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, rel_ok)
 
 
 def reference_from(trajectory: Trajectory) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:

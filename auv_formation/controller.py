@@ -12,6 +12,7 @@ topic                      type                                   content
 ``dvl``                    geometry_msgs/TwistWithCovarianceStamped  velocity over ground u, v, w [m/s, FRD]
 ``imu``                    sensor_msgs/Imu                        heading (attitude in ``map_ned``), yaw rate
 ``pressure``               sensor_msgs/FluidPressure              depth from absolute pressure [Pa]
+``proximity``              geometry_msgs/PoseArray                proximity-sonar contacts: any vehicle nearby [m, own body frame]
 ``usbl`` (leader only)     geometry_msgs/PointStamped             absolute position [m, ``map_ned``]
 ``/clock``                 rosgraph_msgs/Clock                    sim time (``use_sim_time``)
 ``sim/lockstep``           diagnostic_msgs/DiagnosticArray        only with ``lockstep: true`` (simulator step manifest)
@@ -39,7 +40,7 @@ import rclpy
 import rclpy.exceptions
 import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, TwistWithCovarianceStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseArray, TwistWithCovarianceStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -91,6 +92,8 @@ class FormationControllerNode(Node):
         # Own measurements only, validated, held and (optionally) filtered: the same conditioner as the batch study.
         self.conditioner = MeasurementConditioner(self.spec.measurements, 1, np.zeros(k, dtype=np.intp))
         self._have = {"dvl": False, "imu": False, "pressure": False, "usbl": not self.is_leader}
+        self._contacts = np.zeros((0, 3))
+        self._contacts_t = -math.inf
         self.steps = 0
         self._last_ref = None
         self._status_count = 0
@@ -108,6 +111,8 @@ class FormationControllerNode(Node):
         self.create_subscription(Imu, self.topics.imu, self._counted(self.topics.imu, self._on_imu), qos)
         self.create_subscription(FluidPressure, self.topics.pressure,
                                  self._counted(self.topics.pressure, self._on_pressure), qos)
+        self.create_subscription(PoseArray, self.topics.proximity,
+                                 self._counted(self.topics.proximity, self._on_proximity), qos)
         if self.is_leader:
             self.create_subscription(PointStamped, self.topics.usbl, self._counted(self.topics.usbl, self._on_usbl), qos)
         if cfg["lockstep"]:
@@ -165,6 +170,7 @@ class FormationControllerNode(Node):
         f = spec.funnel
         check_funnel_spec(np.asarray(d_star), f.safety_distance, f.sensing_range, f.steady_state_error,
                           f.decay_rate, where="funnel")
+        spec.check_avoidance()
         ff = self._value("feedforward_from")
         upstream = None
         if ff is not None:
@@ -251,6 +257,21 @@ class FormationControllerNode(Node):
             self.conditioner.submit_depth(np.array([True]), np.array([depth]), stamp, now)
             self._have["pressure"] = True
 
+    def _on_proximity(self, msg: PoseArray) -> None:
+        """Contacts of the proximity sonar (held until the neighbour timeout); non-finite ones are dropped."""
+        if not self._check_frame(msg, self.frame):
+            return
+        stamp, now = self._times(msg)
+        pts = [(p.position.x, p.position.y, p.position.z) for p in msg.poses]
+        good = [q for q in pts if finite(*q)]
+        if len(good) < len(pts):
+            self.conditioner.rejected["non_finite"] += len(pts) - len(good)
+        if not (stamp[0] <= now + self.spec.measurements.max_future_s) or stamp[0] < self._contacts_t:
+            self.conditioner.rejected["future" if stamp[0] > now else "out_of_order"] += 1
+            return
+        self._contacts = np.array(good, dtype=float).reshape(-1, 3)
+        self._contacts_t = float(stamp[0])
+
     def _on_usbl(self, msg: PointStamped) -> None:
         if self._check_frame(msg, WORLD_FRAME):
             p = msg.point
@@ -285,6 +306,9 @@ class FormationControllerNode(Node):
                           DiagnosticStatus.WARN, t)
             return
         m, health = self.conditioner.measurements(t)
+        if len(self._contacts) and t - self._contacts_t <= self.spec.measurements.neighbour_timeout_s:
+            m.contacts = self._contacts[None, :, :]
+            m.contacts_ok = np.ones((1, len(self._contacts)), dtype=bool)
         tau, st = self.core.step(max(t, 0.0), m, health)
         if not np.all(np.isfinite(tau)):        # cannot happen with finite inputs; never command NaN
             tau = np.zeros_like(tau)

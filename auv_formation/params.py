@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from auv_formation.config import Section
-from auv_formation.control import (ConditionerSpec, ControllerSpec, DepthSpec, FunnelSpec, Gains, Limits,
+from auv_formation.control import (AvoidanceSpec, ConditionerSpec, ControllerSpec, DepthSpec, FunnelSpec, Gains, Limits,
                                    VelocityFunnelSpec, YawSpec)
 from auv_formation.errors import ConfigError
 from auv_formation.trajectory import Circle, CompassBox, StraightLine, Trajectory
@@ -32,6 +32,7 @@ def controller_from_section(s: Section) -> ControllerSpec:
         sensing_range=f.number("sensing_range_m", 4.0, unit="m", low=0, low_open=True),
         steady_state_error=f.number("steady_state_error_m", 0.1, unit="m"),
         decay_rate=f.number("decay_rate_per_s", 0.2, unit="1/s"),
+        give_up_after_s=f.number("give_up_after_s", FunnelSpec.give_up_after_s, unit="s", low=0),
     )
     f.close()
     g = s.section("gains")
@@ -79,9 +80,15 @@ def controller_from_section(s: Section) -> ControllerSpec:
                            max_future_s=ms.number("max_future_s", md.max_future_s, low=0, low_open=True, unit="s"),
                            max_prediction_s=ms.number("max_prediction_s", md.max_prediction_s, low=0, low_open=True, unit="s"))
     ms.close()
+    av = s.section("avoidance")
+    ad = AvoidanceSpec()
+    avoid = AvoidanceSpec(radius=av.number("radius_m", ad.radius, low=0, unit="m"),
+                          gain=av.number("gain", ad.gain, low=0, unit="m^2/s"),
+                          min_gap=av.number("min_gap_m", ad.min_gap, low=0, low_open=True, unit="m"))
+    av.close()
     s.close()
     return ControllerSpec(dims=dims, rate_hz=rate, funnel=funnel, gains=gains, velocity_funnel=vfun, yaw=yaw,
-                          depth=depth, limits=limits, measurements=meas)
+                          depth=depth, limits=limits, measurements=meas, avoidance=avoid)
 
 
 def trajectory_from_section(s: Section) -> Trajectory:

@@ -73,6 +73,7 @@ class Topics:
         self.imu = f"{ns}/imu"
         self.pressure = f"{ns}/pressure"
         self.usbl = f"{ns}/usbl"
+        self.proximity = f"{ns}/proximity"
         self.thrust = f"{ns}/thrust"
         self.status = f"{ns}/formation_status"
         self.ground_truth = f"{ns}/ground_truth"

@@ -182,6 +182,12 @@ class Simulation:
         plant = self.plant
         limits = self.limits
         fault_start = [(f.vehicle, f.at_s) for f in self.faults]
+        # The controller never asks for more than its limits; the plant clamps only when its thrusters are weaker.
+        ctrl_limits = np.array([*sc.controller.limits.max_force, sc.controller.limits.max_torque])
+        clamp = bool(np.any(sc.thrusters.limits() < ctrl_limits))
+        avoid_radius = sc.controller.avoidance.radius
+        sonar_range = sc.sensors.proximity_range
+
         x = self.x
         start = time.perf_counter()
         for k in range(K):
@@ -190,17 +196,24 @@ class Simulation:
             i0 = 2 * k * sub
             if self.ideal:
                 m, _ = measure(x, water[i0])
-                tau, st = ctrl.step(t, m)
+                health = None
             else:
                 deliveries, _ = self.suite.sample(t, x, water[i0])
                 feed(self.conditioner, deliveries, t)
                 m, health = self.conditioner.measurements(t)
-                tau, st = ctrl.step(t, m, health)
+            if avoid_radius:
+                if self.ideal:       # measure() saw the true state: its closest pair decides
+                    if self.sensors.pair_distances.min() < avoid_radius:
+                        m.contacts, m.contacts_ok = self.sensors.contacts(x, sonar_range)
+                else:
+                    m.contacts, m.contacts_ok = self.sensors.contacts(x, sonar_range, needed_within=avoid_radius)
+            tau, st = ctrl.step(t, m, health)
             sink.store(k, x, tau, st)
             if k == K - 1:
                 break
             u = tau.T if not batch else np.moveaxis(tau, -1, 0)
-            u = np.fmin(np.fmax(u, -limits), limits)                      # the thrusters saturate
+            if clamp:
+                u = np.fmin(np.fmax(u, -limits), limits)                  # the thrusters saturate
             for vehicle, at in fault_start:
                 if t >= at:
                     u = u.copy()

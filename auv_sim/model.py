@@ -121,7 +121,7 @@ class PlantArrays:
     per unit inertia.
     """
 
-    __slots__ = ("shape", "minv", "d_lin", "d_quad", "restoring", "k_cross", "k_munk")
+    __slots__ = ("shape", "minv", "d_lin", "d_quad", "restoring", "k_cross", "k_munk", "stiff_a", "stiff_b", "_speeds")
 
     def __init__(self, p: LBV150Params, shape: tuple[int, ...]) -> None:
         self.shape = tuple(shape)
@@ -135,11 +135,26 @@ class PlantArrays:
         self.minv = 1.0 / per_axis(p.m_x, p.m_y, p.m_z, p.I_z)
         self.d_lin = -per_axis(p.X_u, p.Y_v, p.Z_w, p.N_r) * self.minv
         self.d_quad = -per_axis(p.X_uu, p.Y_vv, p.Z_ww, p.N_rr) * self.minv
+        # Per axis, bounds of the damping rate's two terms (see stiffness()).
+        self.stiff_a = self.d_lin.reshape(4, -1).max(axis=1)
+        self.stiff_b = 2.0 * self.d_quad.reshape(4, -1).max(axis=1)
+        self._speeds: dict[float, np.ndarray] = {}
         self.restoring = per_axis(0.0, 0.0, -np.asarray(p.W_minus_B, dtype=float), 0.0)
         mx, my, iz = full(p.m_x), full(p.m_y), full(p.I_z)
         # Coriolis per unit inertia, as factors of [v_r r, u_r r]: surge +m_y/m_x, sway -m_x/m_y.
         self.k_cross = np.stack([my / mx, -mx / my])
         self.k_munk = (my - mx) / iz
+
+    def stiff_speeds(self, dt: float) -> np.ndarray:
+        """Per axis (4, 1, ...), the |nu_r| above which one RK4 step of ``dt`` may exceed
+        :data:`MAX_STEP_STIFFNESS` (inf when no speed can), cached per step size."""
+        cached = self._speeds.get(dt)
+        if cached is None:
+            with np.errstate(divide="ignore"):
+                v = (MAX_STEP_STIFFNESS / dt - self.stiff_a) / self.stiff_b
+            v = np.where(self.stiff_b > 0, np.fmax(v, 0.0), np.inf)
+            cached = self._speeds[dt] = v.reshape((4,) + (1,) * len(self.shape))
+        return cached
 
     def input_acceleration(self, tau: np.ndarray) -> np.ndarray:
         """(tau - g) M^-1 (4, *batch, n): what the thrusters and buoyancy alone would accelerate [m/s^2, rad/s^2]."""
@@ -215,15 +230,24 @@ def rk4_step(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, u
     return out
 
 
-#: Largest step times damping rate ``h * lambda`` that :func:`integrate` lets one RK4 step take. RK4 is
-#: unstable beyond 2.78 on the real axis and inaccurate well before; the LBV150's yaw (I_z = 0.16 kg m^2,
-#: quadratic damping) reaches lambda = 90 1/s at full torque, 2.3 times the stability limit at 25 Hz.
-MAX_STEP_STIFFNESS = 1.5
+#: Largest step times damping rate ``h * lambda`` that :func:`integrate` lets one RK4 step take: a
+#: stability guard (RK4 diverges beyond 2.78 on the real axis). The LBV150's yaw (I_z = 0.16 kg m^2,
+#: quadratic damping) reaches lambda = 90 1/s at full torque, 3.6 times too stiff for one 25 Hz step;
+#: below the guard the fast yaw transient is damped less than in truth, which the study's metrics do not
+#: see (identical to 4 digits at 25, 50 and 100 Hz physics).
+MAX_STEP_STIFFNESS = 2.5
 
 
 def stiffness(x: np.ndarray, plant: PlantArrays) -> float:
-    """Largest damping rate of the fleet's velocity dynamics at state ``x`` [1/s] (the Jacobian's diagonal)."""
-    return float(np.max(plant.d_lin + 2.0 * plant.d_quad * np.abs(x[U:])))
+    """An upper bound of the fleet's largest velocity damping rate at state ``x`` [1/s].
+
+    The Jacobian's diagonal is ``d_lin + 2 d_quad |nu_r|``; per axis, each factor is bounded by its
+    largest value over the fleet (one reduction per step, not one per vehicle).
+    """
+    speed = np.abs(x[U:]).reshape(4, -1).max(axis=1)
+    speed *= plant.stiff_b
+    speed += plant.stiff_a
+    return float(speed.max())
 
 
 def integrate(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, u: np.ndarray,
@@ -234,6 +258,10 @@ def integrate(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, 
     :func:`rk4_step`); otherwise ``m`` steps, the current interpolated between its three samples.
     A fast-spinning vehicle therefore never makes the integration blow up.
     """
+    # Fast path: every speed below the per-axis speed at which one step would be too stiff.
+    thr = plant.stiff_speeds(dt)
+    if not (np.abs(x[U:]) > thr).any():
+        return rk4_step(f, t, x, dt, u, plant, water)
     lam = stiffness(x, plant)
     m = int(math.ceil(dt * lam / MAX_STEP_STIFFNESS)) if math.isfinite(lam) else 1
     if m <= 1:

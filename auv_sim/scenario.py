@@ -196,6 +196,16 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     top.close()
     check_funnel_spec(formation.d_star(), controller.funnel.safety_distance, controller.funnel.sensing_range,
                       controller.funnel.steady_state_error, controller.funnel.decay_rate, where="controller.funnel")
+    controller.check_avoidance()
+    if controller.avoidance.radius > sensors.proximity_range:
+        raise ConfigError(
+            f"controller.avoidance.radius_m = {controller.avoidance.radius:g} exceeds sensors.proximity.range_m = "
+            f"{sensors.proximity_range:g}: the sonar would not see what avoidance reacts to; raise the range")
+    if trajectory.speed > controller.limits.max_speed:
+        raise ConfigError(
+            f"trajectory.speed_mps = {trajectory.speed:g} exceeds controller.limits.max_speed_mps = "
+            f"{controller.limits.max_speed:g}: the leader could never fly it (an LBV150 cruises near 0.5 m/s); "
+            f"lower the speed or raise the limit")
     if controller.dims == 2 and abs(trajectory.depth - controller.depth.target) > 1e-9:
         raise ConfigError(
             f"trajectory.depth_m = {trajectory.depth:g} differs from controller.depth.target_m = "
@@ -308,10 +318,12 @@ def sensors_from_section(s: Section) -> SensorsSpec:
     imu = s.section("imu")
     dep = s.section("depth")
     usb = s.section("usbl")
+    prox = s.section("proximity")
     spec = SensorsSpec(relative=_stream(rel, "m"), dvl=_stream(dvl, "mps"), imu=_stream(imu, "deg"),
                        yaw_rate_noise=imu.number("yaw_rate_noise_dps", 0.0, low=0),
-                       depth=_stream(dep, "m"), usbl=_stream(usb, "m"))
-    for sec in (rel, dvl, imu, dep, usb):
+                       depth=_stream(dep, "m"), usbl=_stream(usb, "m"),
+                       proximity_range=prox.number("range_m", SensorsSpec.proximity_range, low=0, low_open=True, unit="m"))
+    for sec in (rel, dvl, imu, dep, usb, prox):
         sec.close()
     s.close()
     return spec

@@ -36,11 +36,53 @@ class SensorModel:
         self.owner = np.asarray(owner, dtype=np.intp)
         self.other = np.asarray(other, dtype=np.intp)
         self.sensing_range = float(sensing_range)
+        self._others: np.ndarray | None = None
         # dp = p @ D gives p_other - p_owner for every half-edge in one call.
         H = len(self.owner)
         self.D = np.zeros((n, H))
         self.D[self.other, np.arange(H)] += 1.0
         self.D[self.owner, np.arange(H)] -= 1.0
+        # Extra columns for the pairs that are not edges: one product gives every pair's separation, so
+        # the closest pair (for collision avoidance) comes almost free with each measurement.
+        edges = {(min(a, b), max(a, b)) for a, b in zip(self.owner.tolist(), self.other.tolist())}
+        rest = [(i, j) for i in range(n) for j in range(i + 1, n) if (i, j) not in edges]
+        extra = np.zeros((n, len(rest)))
+        for k, (i, j) in enumerate(rest):
+            extra[i, k], extra[j, k] = 1.0, -1.0
+        self.D_all = np.hstack([self.D, extra])
+        self.H = H
+        self.pair_distances: np.ndarray | None = None
+        """Separation of every pair at the last :meth:`measure` (*batch, pairs) [m]: the half-edges first."""
+
+    def contacts(self, x: np.ndarray, radius: float, needed_within: float | None = None
+                 ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Proximity sonar: every other vehicle, (*batch, n, n-1, 3) [m, body frame of each], and which are
+        closer than ``radius`` (*batch, n, n-1).
+
+        With ``needed_within``, returns (None, None) when no pair is that close (a cheap pairwise check
+        first: the batch study skips the rest on almost every step).
+        """
+        n = x.shape[-1]
+        if self._others is None or self._others.shape[0] != n:
+            self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp).reshape(n, n - 1)
+            pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+            self._Dp = np.zeros((n, len(pairs)))
+            for k, (i, j) in enumerate(pairs):
+                self._Dp[i, k], self._Dp[j, k] = 1.0, -1.0
+        if needed_within is not None:
+            dp = x[0:3] @ self._Dp
+            if np.einsum("i...,i...->...", dp, dp).min() >= needed_within * needed_within:
+                return None, None
+        p = np.moveaxis(x[0:3], 0, -1)                                  # (*B, n, 3)
+        dp = p[..., self._others, :] - p[..., :, None, :]               # (*B, n, n-1, 3)
+        c = np.cos(x[PSI])[..., None]
+        s = np.sin(x[PSI])[..., None]
+        rel = np.empty_like(dp)
+        rel[..., 0] = c * dp[..., 0] + s * dp[..., 1]
+        rel[..., 1] = c * dp[..., 1] - s * dp[..., 0]
+        rel[..., 2] = dp[..., 2]
+        r = np.sqrt(np.einsum("...i,...i->...", dp, dp))
+        return rel, r < radius
 
     def measure(self, x: np.ndarray, water: np.ndarray) -> tuple[Measurements, np.ndarray]:
         """Measurements of every vehicle, and the true neighbour distances (*batch, H) [m].
@@ -53,14 +95,18 @@ class SensorModel:
         nu[0] += c * water[0] + s * water[1]
         nu[1] += c * water[1] - s * water[0]
         p = x[0:3]
-        dp = p @ self.D
+        dp_all = p @ self.D_all
+        d_all = np.hypot(np.hypot(dp_all[0], dp_all[1]), dp_all[2])
+        self.pair_distances = d_all
+        H = self.H
+        dp = dp_all[..., :H]
         co = c[..., self.owner]
         so = s[..., self.owner]
         rel = np.empty(dp.shape[1:] + (3,))
         rel[..., 0] = co * dp[0] + so * dp[1]
         rel[..., 1] = co * dp[1] - so * dp[0]
         rel[..., 2] = dp[2]
-        dist = np.hypot(np.hypot(dp[0], dp[1]), dp[2])
+        dist = d_all[..., :H]
         ok = dist < self.sensing_range
         if np.count_nonzero(ok) < ok.size:
             rel[~ok] = 0.0
@@ -103,6 +149,9 @@ class SensorsSpec:
     yaw_rate_noise: float = 0.0
     depth: StreamSpec = field(default_factory=StreamSpec)
     usbl: StreamSpec = field(default_factory=StreamSpec)
+    proximity_range: float = 1.0
+    """Range of the proximity (collision-avoidance) sonar [m]: every vehicle within it is a contact,
+    delivered each control step, noise-free."""
 
     @property
     def ideal(self) -> bool:

@@ -33,7 +33,8 @@ import numpy as np
 import rclpy
 import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PointStamped, TwistWithCovarianceStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import (Point, PointStamped, Pose, PoseArray, TwistWithCovarianceStamped, Vector3Stamped,
+                               WrenchStamped)
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -135,6 +136,7 @@ class SimulatorNode(Node):
             p = {"dvl": self._publisher(TwistWithCovarianceStamped, tp.dvl, SENSOR_QOS),
                  "imu": self._publisher(Imu, tp.imu, SENSOR_QOS),
                  "pressure": self._publisher(FluidPressure, tp.pressure, SENSOR_QOS),
+                 "proximity": self._publisher(PoseArray, tp.proximity, SENSOR_QOS),
                  "gt": self._publisher(Odometry, tp.ground_truth, RECORD_QOS),
                  "lockstep": self._publisher(DiagnosticArray, tp.lockstep, SENSOR_QOS)}
             if i == sc.leader:
@@ -162,7 +164,7 @@ class SimulatorNode(Node):
     def _sensor_topics(self, i: int) -> list[str]:
         tp = self.topics[i]
         out = [tp.neighbour(self.names[j]) for o, j in zip(self.owner, self.other) if o == i]
-        out += [tp.dvl, tp.imu, tp.pressure] + ([tp.usbl] if i == self.sc.leader else [])
+        out += [tp.dvl, tp.imu, tp.pressure, tp.proximity] + ([tp.usbl] if i == self.sc.leader else [])
         return out
 
     def _publish(self, pub, msg) -> None:
@@ -228,8 +230,8 @@ class SimulatorNode(Node):
         for i in range(self.n):
             frame = self.frames[i]
             d = {"dvl": TwistWithCovarianceStamped(), "imu": Imu(), "pressure": FluidPressure(), "gt": Odometry(),
-                 "usbl": PointStamped()}
-            for key in ("dvl", "imu", "pressure"):
+                 "usbl": PointStamped(), "proximity": PoseArray()}
+            for key in ("dvl", "imu", "pressure", "proximity"):
                 d[key].header.frame_id = frame
             d["imu"].linear_acceleration_covariance[0] = -1.0  # no accelerometer data
             d["usbl"].header.frame_id = WORLD_FRAME
@@ -248,6 +250,7 @@ class SimulatorNode(Node):
         stamp = to_time(ns)
         water = self._water(t)
         streams, dist = self._sample(t, ns, water)
+        contacts = self._contacts()
         self._sent_wall[ns] = time.monotonic()
         if len(self._sent_wall) > 1000:
             self._sent_wall.pop(next(iter(self._sent_wall)))
@@ -287,6 +290,10 @@ class SimulatorNode(Node):
                 pr.header.stamp = dep_t[i]
                 pr.fluid_pressure = depth_to_pressure(dep_v[i])
                 self._publish(p["pressure"], pr)
+            prox = msgs["proximity"]
+            prox.header.stamp = stamp
+            prox.poses = [_pose(c) for c in contacts[i]]
+            self._publish(p["proximity"], prox)
             if "usbl" in p and usb_m[i]:
                 u = msgs["usbl"]
                 u.header.stamp = usb_t[i]
@@ -346,6 +353,12 @@ class SimulatorNode(Node):
             stamps = [to_time(self.t0_ns + int(round(s * 1e9))) for s in np.asarray(d.stamp).ravel()]
             streams[name] = (d.mask.tolist(), d.value.tolist(), stamps)
         return streams, dist
+
+    def _contacts(self) -> list[list[list[float]]]:
+        """Per vehicle, the proximity sonar's contacts: every vehicle within range [m, own body frame]."""
+        rel, near = self.sensors.contacts(self.x, self.sc.sensors.proximity_range)
+        rel = rel.tolist()
+        return [[rel[i][k] for k in np.flatnonzero(near[i])] for i in range(self.n)]
 
     def _markers(self, stamp, dist: np.ndarray) -> MarkerArray:
         arr = MarkerArray()
@@ -424,7 +437,7 @@ class SimulatorNode(Node):
             ns = f"/{self.names[i]}"
             if self.thrust_subs[i].get_publisher_count() < 1:
                 return False
-            keys = ("dvl", "imu", "pressure", "usbl") + (("lockstep",) if self.mode == "lockstep" else ())
+            keys = ("dvl", "imu", "pressure", "usbl", "proximity") + (("lockstep",) if self.mode == "lockstep" else ())
             pubs = [self.pubs[i][k] for k in keys if k in self.pubs[i]]
             pubs += [p for h, p in enumerate(self.neighbour_pubs) if self.owner[h] == i]
             for pub in pubs:
@@ -448,6 +461,12 @@ class SimulatorNode(Node):
         return fleet_topics(self.sc)
 
 
+def _pose(position) -> Pose:
+    p = Pose()
+    p.position.x, p.position.y, p.position.z = position
+    return p
+
+
 def fleet_topics(sc: Scenario) -> dict[str, str]:
     """Every topic of a mission of ``sc`` with its type (``pkg/msg/Type``)."""
     out = {"/clock": "rosgraph_msgs/msg/Clock", CURRENT_TOPIC: "geometry_msgs/msg/Vector3Stamped",
@@ -458,6 +477,7 @@ def fleet_topics(sc: Scenario) -> dict[str, str]:
         for j in g.neighbours(i):
             out[tp.neighbour(vehicle_name(j))] = "geometry_msgs/msg/PointStamped"
         out.update({tp.dvl: "geometry_msgs/msg/TwistWithCovarianceStamped", tp.imu: "sensor_msgs/msg/Imu",
+                    tp.proximity: "geometry_msgs/msg/PoseArray",
                     tp.pressure: "sensor_msgs/msg/FluidPressure", tp.ground_truth: "nav_msgs/msg/Odometry",
                     tp.lockstep: "diagnostic_msgs/msg/DiagnosticArray", tp.thrust: "geometry_msgs/msg/WrenchStamped",
                     tp.status: "diagnostic_msgs/msg/DiagnosticArray"})

@@ -7,7 +7,7 @@
     use_sim_time: true
     dims: 2
     rate_hz: 25.0
-    funnel: {safety_distance_m: 0.4, sensing_range_m: 4.0, steady_state_error_m: 0.1, decay_rate_per_s: 0.2}
+    funnel: {safety_distance_m: 0.4, sensing_range_m: 4.0, steady_state_error_m: 0.1, decay_rate_per_s: 0.2, give_up_after_s: 3.0}
     gains: {k_E: 0.03, k_P: 2.0, k_V: 14.0, k_I: 1.5, k_F: 0.0, k_Vi: 0.0}
     velocity_funnel:
       rho_inf_mps: [0.4, 0.4, 0.4]
@@ -22,6 +22,7 @@
       max_torque_nm: 5.0
     measurements: {filter: false, smooth: false, alpha: 0.3, neighbour_timeout_s: 1.0, dvl_timeout_s: 1.0, imu_timeout_s: 0.5,
       depth_timeout_s: 1.0, usbl_timeout_s: 2.0, max_future_s: 0.1, max_prediction_s: 0.5}
+    avoidance: {radius_m: 0.6, gain: 0.2, min_gap_m: 0.02}
     trajectory:
       speed_mps: 0.5
       start_time_s: 20.0

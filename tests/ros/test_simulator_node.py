@@ -112,7 +112,7 @@ def test_each_controller_subscribes_only_to_its_own_sensor_topics_and_clock():
         spin_until(ex, lambda: False, 0.5)
         for i in range(SC.n):
             own = {f"/auv{i}/neighbours/auv{j}" for j in g.neighbours(i)}
-            own |= {f"/auv{i}/dvl", f"/auv{i}/imu", f"/auv{i}/pressure", f"/auv{i}/sim/lockstep"}
+            own |= {f"/auv{i}/dvl", f"/auv{i}/imu", f"/auv{i}/pressure", f"/auv{i}/proximity", f"/auv{i}/sim/lockstep"}
             if i == SC.leader:
                 own.add(f"/auv{i}/usbl")
             found = subscriptions(i)
