@@ -578,8 +578,10 @@ class FormationController:
         self.t_v0 = 0.0
         self.depth_integral = np.zeros(shape)
         self.velocity_integral = np.zeros(shape + (self._dims,))
+        """Followers' learned drift velocity (k_I) [m/s, compass axes: north, east (, down)]."""
         self._saturated = np.zeros(shape, dtype=bool)
         self.velocity_force_integral = np.zeros(shape + (self._dims,))
+        """Velocity-loop integral force (k_Vi) [N, body axes]."""
         H = self.batch_shape + (len(self.owner),)
         self.outside_time = np.zeros(H)
         """How long each half-edge has been measured outside its funnel [s]."""
@@ -587,8 +589,6 @@ class FormationController:
         """Half-edges dropped from the law (outside their funnel longer than ``funnel.give_up_after_s``)."""
         self._any_outside = False
         self._any_given_up = False
-        """Velocity-loop integral force (k_Vi) [N, body axes]."""
-        """Followers' learned drift velocity [m/s, compass axes: north, east (, down)]."""
         self.last_t: float | None = None
 
     def _narrowest(self, t: float) -> float:
@@ -599,7 +599,7 @@ class FormationController:
     def velocity_funnel(self, t: float | np.ndarray) -> np.ndarray:
         """rho_v(t) (..., n, dims) [m/s], or (K, ..., n, dims) for an array of K times; requires a first step."""
         rate = self.spec.velocity_funnel.decay_rate
-        if np.ndim(t) == 0:
+        if isinstance(t, (float, int)):
             return self._rho_v_span * math.exp(-rate * max(t - self.t_v0, 0.0)) + self._rho_v_inf
         decay = np.exp(-rate * np.maximum(np.asarray(t, dtype=float) - self.t_v0, 0.0))
         return self._rho_v_span * decay.reshape(decay.shape + (1,) * self._rho_v_span.ndim) + self._rho_v_inf
@@ -626,13 +626,12 @@ class FormationController:
             outside = (e <= -rho_lo) | (e >= rho_hi)
             if m.rel_ok is not None:
                 outside &= m.rel_ok
-            if True:
-                self.outside_time = np.where(outside, self.outside_time + dt, 0.0)
-                self._any_outside = bool(outside.any())
-                newly = (self.outside_time > give_up) & ~self.given_up
-                if newly.any():
-                    self.given_up |= newly
-                    self._any_given_up = True
+            self.outside_time = np.where(outside, self.outside_time + dt, 0.0)
+            self._any_outside = bool(outside.any())
+            newly = (self.outside_time > give_up) & ~self.given_up
+            if newly.any():
+                self.given_up |= newly
+                self._any_given_up = True
         heading = phasor(m.heading)
         # Terms the vehicle holds in compass axes (north, east; from its own heading only), rotated
         # into its body frame at once: the followers' learned drift velocity and the leader's tracking.

@@ -82,6 +82,8 @@ class BatchMetrics:
     """Per-run metrics accumulated step by step (a batch keeps no time series)."""
 
     funnel_violations: np.ndarray
+    funnel_violations_after_settle: np.ndarray
+    """Samples after ``settle_time_s`` with any edge outside its funnel."""
     max_abs_edge_error_after_settle_m: np.ndarray
     min_edge_distance_m: np.ndarray
     max_edge_distance_m: np.ndarray
@@ -282,6 +284,7 @@ class _BatchSink:
         self.leader = sc.leader
         inf = np.full(R, np.inf)
         self.m = BatchMetrics(funnel_violations=np.zeros(R, dtype=int),
+                              funnel_violations_after_settle=np.zeros(R, dtype=int),
                               max_abs_edge_error_after_settle_m=np.zeros(R), min_edge_distance_m=inf.copy(),
                               max_edge_distance_m=np.zeros(R), min_pair_distance_m=inf.copy(),
                               leader_tracking_rms_m=np.zeros(R), max_thrust_n=np.zeros(R),
@@ -308,6 +311,7 @@ class _BatchSink:
         m.settling_time_s = np.where(big, t, m.settling_time_s)
         np.maximum(m.max_thrust_n, np.abs(tau[..., :3]).max(axis=(1, 2)), out=m.max_thrust_n)
         if t >= self.settle:
+            m.funnel_violations_after_settle += outside
             np.maximum(m.max_abs_edge_error_after_settle_m, np.abs(e).max(axis=1),
                        out=m.max_abs_edge_error_after_settle_m)
             lead = p[:, :, self.leader].T - self.p_ref[k, :self.dims]

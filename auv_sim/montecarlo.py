@@ -1,0 +1,221 @@
+"""Monte Carlo study of the paper's guarantees: many seabed scans as one batch.
+
+    python -m auv_sim.montecarlo [--runs N] [--seed S] [--out DIR] [--config F]
+                                 [--perturbation P] [--jitter M] [--set KEY=VALUE ...] [--json]
+
+Every run draws, from its own seed:
+
+* an initial configuration inside the admissible set: followers uniformly within
+  ``--jitter`` of their slots, random depths and headings, kept only when every
+  edge starts strictly inside its initial funnel (safety distance < d < sensing
+  range), every pair above the safety distance and the framework rigid
+  (rejection sampling, :func:`admissible_initial`);
+* its own ocean-current profile (speed and direction histories of the config's
+  ``current`` section);
+* its own plant: every Table 1 coefficient of every vehicle scaled by an
+  independent factor in [1 - P, 1 + P] (default P = 0.3). The controller is
+  model-free and keeps the nominal gains;
+* the config's sensor model (ideal by default; ``--set sensors.relative.noise=0.01``
+  and the like add noise, see README, "Robustness").
+
+All runs advance as one array (``Simulation(runs=N)``). Writes into ``--out``
+(default ``out/montecarlo``): ``runs.csv`` (one row per run), ``summary.json``
+and ``montecarlo.png``; exits 0 when every run meets the specification after
+the transient and never comes below the safety distance, 1 otherwise, 2 for a
+bad config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from auv_formation.errors import ConfigError
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_main, write_json
+from auv_sim.engine import BatchMetrics, Simulation
+from auv_sim.scenario import Scenario, load_scenario
+
+#: Columns of ``runs.csv``, in order: name, then how to read it from the batch metrics.
+COLUMNS = ("run", "seed", "passed", "funnel_violations", "funnel_violations_after_settle",
+           "first_violation_s", "settling_time_s", "max_abs_edge_error_after_settle_m",
+           "min_edge_distance_m", "max_edge_distance_m", "min_pair_distance_m",
+           "leader_tracking_rms_m", "max_thrust_n", "velocity_funnel_violations", "initial_draws")
+
+
+def admissible_initial(sc: Scenario, rng: np.random.Generator, max_draws: int = 1000) -> tuple[np.ndarray, int]:
+    """A start state (8, n) inside the admissible set, and how many draws it took.
+
+    Admissible: :meth:`Scenario.check_initial` accepts it (rigid framework, every edge
+    strictly inside its initial funnel) and every pair, edge or not, is farther apart
+    than the safety distance (the fleet does not start in collision).
+    """
+    safety = sc.controller.funnel.safety_distance
+    d = sc.controller.dims
+    iu = np.triu_indices(sc.n, 1)
+    for draw in range(1, max_draws + 1):
+        x0 = sc.initial_state(rng)
+        p = x0[0:d].T
+        gaps = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)[iu]
+        if gaps.min() <= safety:
+            continue
+        try:
+            sc.check_initial(x0)
+        except ConfigError:
+            continue
+        return x0, draw
+    raise ConfigError(
+        f"initial.position_jitter_m = {sc.initial.position_jitter:g}: no admissible start in {max_draws} draws "
+        f"(every edge inside its initial funnel, every pair above safety_distance_m = {safety:g}); lower the jitter")
+
+
+def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> tuple[BatchMetrics, dict]:
+    """Fly ``runs`` randomised copies of ``sc`` as one batch; returns the metrics and the per-run table."""
+    if runs < 1:
+        raise ConfigError(f"--runs {runs}: needs at least one run")
+    if not 0.0 <= perturbation < 1.0:
+        raise ConfigError(f"--perturbation {perturbation:g}: must be in [0, 1), e.g. 0.3 for +-30 %")
+    seeds = [seed + 1000 * k for k in range(runs)]
+    starts, draws = [], []
+    for s in seeds:
+        x0, k = admissible_initial(sc, np.random.default_rng(s))
+        starts.append(x0)
+        draws.append(k)
+    sim = Simulation(sc, x0=np.stack(starts, axis=1), runs=runs, seeds=seeds, plant_perturbation=perturbation)
+    m = sim.run()
+    f = sc.controller.funnel
+    passed = ((m.funnel_violations_after_settle == 0) & (m.max_abs_edge_error_after_settle_m < f.steady_state_error)
+              & (m.min_pair_distance_m > f.safety_distance) & (m.max_edge_distance_m < f.sensing_range)
+              & np.isfinite(m.max_thrust_n))
+    table = {
+        "run": np.arange(runs), "seed": np.array(seeds), "passed": passed,
+        "funnel_violations": m.funnel_violations, "funnel_violations_after_settle": m.funnel_violations_after_settle,
+        "first_violation_s": m.first_violation_s, "settling_time_s": m.settling_time_s,
+        "max_abs_edge_error_after_settle_m": m.max_abs_edge_error_after_settle_m,
+        "min_edge_distance_m": m.min_edge_distance_m, "max_edge_distance_m": m.max_edge_distance_m,
+        "min_pair_distance_m": m.min_pair_distance_m, "leader_tracking_rms_m": m.leader_tracking_rms_m,
+        "max_thrust_n": m.max_thrust_n, "velocity_funnel_violations": m.velocity_funnel_violations,
+        "initial_draws": np.array(draws),
+    }
+    return m, table
+
+
+def summarise(sc: Scenario, table: dict, wall: float, perturbation: float) -> dict:
+    f = sc.controller.funnel
+    runs = len(table["run"])
+    worst = int(np.argmin(table["min_pair_distance_m"]))
+    s = {
+        "scenario": sc.name, "config": sc.source, "runs": runs, "perturbation": perturbation,
+        "position_jitter_m": sc.initial.position_jitter, "sensors_ideal": sc.sensors.ideal,
+        "runs_passed": int(table["passed"].sum()),
+        "runs_with_funnel_violation": int((table["funnel_violations"] > 0).sum()),
+        "runs_with_funnel_violation_after_settle": int((table["funnel_violations_after_settle"] > 0).sum()),
+        "runs_below_safety_distance": int((table["min_pair_distance_m"] <= f.safety_distance).sum()),
+        "max_abs_edge_error_after_settle_m": float(np.max(table["max_abs_edge_error_after_settle_m"])),
+        "min_pair_distance_m": float(np.min(table["min_pair_distance_m"])), "min_pair_run": worst,
+        "max_edge_distance_m": float(np.max(table["max_edge_distance_m"])),
+        "settling_time_s": {"median": float(np.median(table["settling_time_s"])),
+                            "max": float(np.max(table["settling_time_s"]))},
+        "max_thrust_n": float(np.max(table["max_thrust_n"])),
+        "wall_time_s": wall, "vehicle_seconds_per_wall_second": runs * sc.n * sc.duration / max(wall, 1e-9),
+        "spec": {"safety_distance_m": f.safety_distance, "sensing_range_m": f.sensing_range,
+                 "steady_state_error_m": f.steady_state_error, "settle_time_s": sc.settle_time},
+    }
+    s["passed"] = s["runs_passed"] == runs
+    return s
+
+
+def write_csv(table: dict, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(COLUMNS)
+        for k in range(len(table["run"])):
+            row = []
+            for c in COLUMNS:
+                v = table[c][k]
+                row.append(int(v) if isinstance(v, (np.integer, np.bool_)) else (f"{v:.6g}" if np.isfinite(v) else ""))
+            w.writerow(row)
+    return path
+
+
+def write_figure(sc: Scenario, table: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    f = sc.controller.funnel
+    panels = (("max_abs_edge_error_after_settle_m", "max |e| after settling [m]", f.steady_state_error, "rho_inf"),
+              ("min_pair_distance_m", "closest approach of any pair [m]", f.safety_distance, "safety distance"),
+              ("settling_time_s", "settling time (|e| < rho_inf on every edge) [s]", sc.settle_time, "settle time"),
+              ("max_thrust_n", "peak thrust [N]", max(sc.controller.limits.max_force), "force limit"))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    ok = table["passed"]
+    for ax, (key, label, line, what) in zip(axes.ravel(), panels):
+        v = np.asarray(table[key], dtype=float)
+        v = v[np.isfinite(v)]
+        ax.hist(v, bins=min(30, max(5, len(v) // 5)), color="tab:blue", alpha=0.8)
+        ax.axvline(line, color="tab:red", ls="--", label=f"{what} {line:g}")
+        ax.set_xlabel(label)
+        ax.set_ylabel("runs")
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(f"{sc.name}: Monte Carlo, {len(ok)} runs, {int(ok.sum())} meet the specification")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(args: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m auv_sim.montecarlo", description=__doc__.split("\n")[0])
+    parser.add_argument("--runs", type=int, default=200, help="number of runs (default 200)")
+    parser.add_argument("--seed", type=int, default=1, help="base seed; run k uses seed + 1000 k (default 1)")
+    parser.add_argument("--out", default="out/montecarlo", help="output directory (default out/montecarlo)")
+    parser.add_argument("--config", help="scenario YAML (default: config/seabed_scan.yaml)")
+    parser.add_argument("--perturbation", type=float, default=0.3,
+                        help="each plant coefficient scaled by up to +-this fraction (default 0.3)")
+    parser.add_argument("--jitter", type=float, default=0.25,
+                        help="followers start within this radius of their slots [m] (default 0.25)")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field (repeatable)")
+    parser.add_argument("--no-figure", action="store_true", help="skip montecarlo.png")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
+    ns = parser.parse_args(args)
+
+    def body() -> int:
+        over = parse_sets(ns.set)
+        over.setdefault("initial", {}).setdefault("position_jitter_m", ns.jitter)
+        sc = load_scenario(ns.config, over)
+        out = Path(ns.out)
+        print(f"montecarlo {sc.name}: {ns.runs} runs x {sc.n} vehicles, {sc.duration:g} s, plant +-"
+              f"{100 * ns.perturbation:g} %, start jitter {sc.initial.position_jitter:g} m, sensors "
+              f"{'ideal' if sc.sensors.ideal else 'realistic'}", file=sys.stderr)
+        t0 = time.perf_counter()
+        _, table = run_montecarlo(sc, ns.runs, ns.seed, ns.perturbation)
+        wall = time.perf_counter() - t0
+        s = summarise(sc, table, wall, ns.perturbation)
+        write_csv(table, out / "runs.csv")
+        write_json(s, out / "summary.json")
+        if not ns.no_figure:
+            write_figure(sc, table, out / "montecarlo.png")
+        print(f"{s['runs_passed']}/{s['runs']} runs meet the specification; "
+              f"{s['runs_with_funnel_violation_after_settle']} leave a funnel after settling, "
+              f"{s['runs_below_safety_distance']} come below the safety distance")
+        print(f"worst: max |e| after settling {s['max_abs_edge_error_after_settle_m']:.3f} m, closest pair "
+              f"{s['min_pair_distance_m']:.3f} m (run {s['min_pair_run']}), peak thrust {s['max_thrust_n']:.1f} N, "
+              f"settling median {s['settling_time_s']['median']:.1f} s")
+        print(f"{wall:.1f} s wall, {s['vehicle_seconds_per_wall_second']:.0f} vehicle-seconds per wall second; "
+              f"wrote {out / 'runs.csv'}, {out / 'summary.json'}" + ("" if ns.no_figure else f", {out / 'montecarlo.png'}"))
+        if ns.json:
+            print(json_line(s))
+        return EXIT_OK if s["passed"] else EXIT_SPEC_FAILED
+
+    return run_main(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
