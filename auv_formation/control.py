@@ -57,13 +57,13 @@ def _finite(where: str, value: float, positive: bool = False, nonneg: bool = Fal
 class Gains:
     """Control gains of eqs. 10 and 15 (see README, "Gains", for why they differ from the paper's)."""
 
-    k_E: float = 0.03
+    k_E: float = 0.015
     """Distance-law gain [m^2/s] (paper: 1, continuous time)."""
     k_P: float = 2.0
     """Leader position gain [1/s] (paper: 5)."""
     k_V: float = 14.0
     """Velocity-law gain [N m/s] (paper: 100)."""
-    k_I: float = 1.5
+    k_I: float = 5.0
     """Followers' integral gain on their distance-law velocity [1/s] (0: the paper's law exactly)."""
     k_F: float = 0.0
     """Followers' feedforward of their neighbours' mean velocity over ground, estimated from relative

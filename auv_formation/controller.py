@@ -101,6 +101,8 @@ class FormationControllerNode(Node):
         self._static_every = max(1, int(round(self.spec.rate_hz)))
         self._received: dict[str, int] = {}
         self._pending: tuple[int, dict[str, int]] | None = None
+        self._manifest_offset: dict[str, int] | None = None
+        """Lockstep: messages announced before this node subscribed, per topic (set by the first manifest)."""
         qos = SENSOR_QOS if cfg["sensor_qos"] == "reliable" else SENSOR_QOS_BEST_EFFORT
         self.thrust_pub = self.create_publisher(WrenchStamped, self.topics.thrust, COMMAND_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, self.topics.status, RECORD_QOS)
@@ -285,7 +287,17 @@ class FormationControllerNode(Node):
 
     def _on_manifest(self, msg: DiagnosticArray) -> None:
         expected = {kv.key: int(kv.value) for st in msg.status for kv in st.values}
-        self._pending = (to_ns(msg.header.stamp), expected)
+        stamp = to_ns(msg.header.stamp)
+        if self._manifest_offset is None:
+            self._manifest_offset = {}
+            if stamp > self.mission_start_ns + 1_000_000:
+                # Joined mid-mission (e.g. restarted by bringup --restart-on-crash): the announced counts
+                # include messages sent before we subscribed. Count from here; the simulator resends the
+                # step to a vehicle whose command is missing.
+                self._manifest_offset = {tp: n - self._received.get(tp, 0) for tp, n in expected.items()}
+                self.get_logger().warn(f"joined the lockstep mission at t = {stamp * 1e-9:.2f} s; resynchronised")
+                return
+        self._pending = (stamp, {tp: n - self._manifest_offset.get(tp, 0) for tp, n in expected.items()})
         self._maybe_lockstep()
 
     def _maybe_lockstep(self) -> None:

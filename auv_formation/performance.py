@@ -127,13 +127,15 @@ def check_funnel_spec(d_star: np.ndarray, safety: float, sensing: float, rho_inf
     for k, dk in enumerate(d):
         if dk <= safety:
             raise ConfigError(
-                f"desired distance d*[{k}] = {dk:.4g} m is not above safety_distance_m = {safety} m: "
-                f"the formation itself would collide; enlarge the formation or lower the safety distance"
+                f"{where}.safety_distance_m = {safety}: desired distance d*[{k}] = {dk:.4g} m is not above "
+                f"safety_distance_m = {safety} m: the formation itself would collide; enlarge the formation "
+                f"or lower the safety distance below {dk:.4g}"
             )
         if dk >= sensing:
             raise ConfigError(
-                f"desired distance d*[{k}] = {dk:.4g} m is not below sensing_range_m = {sensing} m: "
-                f"neighbours could not see each other; shrink the formation or raise the sensing range"
+                f"{where}.sensing_range_m = {sensing}: desired distance d*[{k}] = {dk:.4g} m is not below "
+                f"sensing_range_m = {sensing} m: neighbours could not see each other; shrink the formation "
+                f"or raise the sensing range above {dk:.4g}"
             )
         if rho_inf >= dk - safety:
             raise ConfigError(

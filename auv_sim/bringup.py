@@ -2,6 +2,7 @@
 
     python -m auv_sim.bringup [--config F] [--duration S] [--realtime [--rate R]] [--out DIR]
                               [--domain-id N] [--no-bag | --bag DIR] [--no-figures] [--set KEY=VALUE ...]
+                              [--restart-on-crash]
 
 It picks a free ROS domain id (or ``--domain-id``), prints it so tools can
 attach (``ROS_DOMAIN_ID=N ros2 topic list``), keeps discovery on this host,
@@ -141,6 +142,16 @@ class Fleet:
                                             preexec_fn=_die_with_parent)
         log.close()
 
+    def kill(self, name: str) -> None:
+        """SIGKILL one process (a scripted controller crash)."""
+        p = self.procs[name]
+        if p.poll() is None:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            p.wait(timeout=5.0)
+
     def dead(self) -> dict[str, int]:
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
 
@@ -172,7 +183,8 @@ class Fleet:
 # ----------------------------------------------------------------------------- mission
 def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, rate: float = 1.0,
                 duration: float | None = None, figures: bool = True, quiet: bool = False,
-                discovery: str = "localhost", bag_path: Path | None = None) -> dict:
+                discovery: str = "localhost", bag_path: Path | None = None, restart_on_crash: bool = False,
+                max_restarts: int = 3) -> dict:
     """Launch, fly, collect (and record into ``bag_path``); returns the metrics (also in ``out/metrics.json``)."""
     import rclpy
     from rclpy.context import Context
@@ -214,6 +226,7 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
         recorder = RecorderNode(bag, topics=fleet_topics(sc), discover=True, context=ctx)
         ex.add_node(recorder)
     wall0 = time.monotonic()
+    events: list[dict] = []
     try:
         for i in range(sc.n):
             fleet.start(f"auv{i}", [py, "-m", "auv_formation.controller", *ros, "-r", f"__ns:=/auv{i}"])
@@ -242,7 +255,26 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
         t_start = time.monotonic()
         last = 0.0
         finished_at = None
+        crashes = sorted((f.at_s, f.vehicle) for f in sc.faults if f.kind == "controller_crash")
+        restarts: dict[str, int] = {}
         while not (monitor.complete() and _recorded_all(recorder, monitor)):
+            t_sim = float(monitor.sim_status.get("t", 0.0))
+            while crashes and t_sim >= crashes[0][0]:
+                at, vehicle = crashes.pop(0)
+                name = f"auv{vehicle}"
+                fleet.kill(name)
+                events.append({"t_s": t_sim, "event": "controller_killed", "vehicle": vehicle, "fault_at_s": at})
+                say(f"  fault: killed {name}'s controller at t = {t_sim:.1f} s")
+            if restart_on_crash:
+                for name, code in fleet.dead().items():
+                    if name == "simulator" or restarts.get(name, 0) >= max_restarts:
+                        continue
+                    restarts[name] = restarts.get(name, 0) + 1
+                    fleet.start(name, fleet.commands[name])
+                    events.append({"t_s": t_sim, "event": "controller_restarted", "vehicle": int(name[3:]),
+                                   "exit_code": code, "restart": restarts[name]})
+                    say(f"  {name}'s controller exited with code {code} at t = {t_sim:.1f} s; restarted "
+                        f"({restarts[name]}/{max_restarts})")
             _check(fleet, allow_exit={"simulator"} if monitor.sim_finished else set())
             ex.spin_once(timeout_sec=0.1)
             now = time.monotonic()
@@ -277,7 +309,8 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
                         sensing_range=f.sensing_range, steady_state_error=f.steady_state_error)
     m.update(scenario=sc.name, config=sc.source, seed=sc.seed, vehicles=sc.n, control_rate_hz=sc.controller.rate_hz,
              physics_rate_hz=sc.physics_rate, mode="realtime" if realtime else "lockstep", rate=rate,
-             domain_id=domain, processes=1 + sc.n, launch_wall_time_s=time.monotonic() - wall0, graph_nodes=graph)
+             domain_id=domain, processes=1 + sc.n, launch_wall_time_s=time.monotonic() - wall0, graph_nodes=graph,
+             events=events, resent_steps=int(float(sim_status.get("resent_steps", 0))))
     if bag is not None:
         m["bag"] = str(bag_path)
         m["bag_messages"] = dict(sorted(bag.counts.items()))
@@ -346,6 +379,8 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--bag", help="bag folder to record into (default: bags/<scenario>-<date>-<time>)")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON on the last line")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
+    parser.add_argument("--restart-on-crash", action="store_true",
+                        help="restart a controller process that dies (up to 3 times each) instead of failing")
     ns = parser.parse_args(args)
     lock = None
     stop = {"signal": None}
@@ -376,7 +411,8 @@ def main(args: list[str] | None = None) -> int:
                 f"{sc.name}-%Y%m%d-%H%M%S-d{lock.domain}")
             print(f"recording every topic into {bag_path}", flush=True)
         m = run_mission(sc, out, lock.domain, realtime=ns.realtime, rate=ns.rate, duration=ns.duration,
-                        figures=not ns.no_figures, discovery=ns.discovery, bag_path=bag_path)
+                        figures=not ns.no_figures, discovery=ns.discovery, bag_path=bag_path,
+                        restart_on_crash=ns.restart_on_crash)
         from auv_sim.metrics import summary
         print(summary(m))
         print(f"wrote {out / 'metrics.json'}")

@@ -15,7 +15,7 @@ import numpy as np
 
 from auv_formation.config import Section, load_yaml
 from auv_formation.control import ControllerSpec
-from auv_formation.errors import ConfigError
+from auv_formation.errors import ConfigError, GraphError
 from auv_formation.formation import Formation, explicit, square
 from auv_formation.params import controller_from_section, trajectory_from_section
 from auv_formation.performance import check_funnel_spec
@@ -233,19 +233,29 @@ def formation_from_section(s: Section, dims: int) -> Formation:
             if not isinstance(e, (list, tuple)) or len(e) != 2:
                 raise ConfigError(f"{s.field('edges')}[{k}]: an edge is a pair [i, j], got {e!r}")
     edges = tuple(tuple(e) for e in edges_raw) if edges_raw is not None else None
-    if kind == "square":
-        side = f.number("side_m", 1.0, low=0, low_open=True, unit="m")
-        if n != 5:
-            raise ConfigError(f"{s.field('vehicles')} = {n}: the 'square' formation has 5 vehicles (leader at the centre)")
-        form = square(side, edges if edges is not None else square().graph.edges, dim=dims)
-    else:
-        pos = f.raw("positions_m")
-        if not isinstance(pos, list) or len(pos) != n:
-            raise ConfigError(f"{f.field('positions_m')}: need one [north, east] row per vehicle ({n} rows)")
-        if edges is None:
-            raise ConfigError(f"{s.field('edges')}: required with an explicit formation")
-        arr = np.array([[float(c) for c in row] for row in pos])[:, :dims]
-        form = explicit(arr, edges, leader)
+    try:
+        if kind == "square":
+            side = f.number("side_m", 1.0, low=0, low_open=True, unit="m")
+            if n != 5:
+                raise ConfigError(f"{s.field('vehicles')} = {n}: the 'square' formation has 5 vehicles (leader at the centre)")
+            form = square(side, edges if edges is not None else square().graph.edges, dim=dims)
+        else:
+            pos = f.raw("positions_m")
+            if not isinstance(pos, list) or len(pos) != n:
+                raise ConfigError(f"{f.field('positions_m')}: need one [north, east] row per vehicle ({n} rows)")
+            if edges is None:
+                raise ConfigError(f"{s.field('edges')}: required with an explicit formation")
+            rows = []
+            for k, row in enumerate(pos):
+                if (not isinstance(row, list) or len(row) < dims
+                        or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in row)):
+                    raise ConfigError(f"{f.field('positions_m')}[{k}] = {row!r}: need [north, east] in metres, finite numbers")
+                rows.append([float(c) for c in row])
+            form = explicit(np.array(rows)[:, :dims], edges, leader)
+    except GraphError as exc:
+        if str(exc).startswith("edges"):
+            raise GraphError(f"{s.path}.{exc}" if s.path else str(exc)) from None
+        raise
     f.close()
     s.close()
     if form.graph.n != n:

@@ -66,6 +66,10 @@ PARAMETERS = {
     "mission_start_s": (0.04, "ROS time of mission time zero [s] (one control period: the controllers' first tick)"),
     "markers_rate_hz": (5.0, "MarkerArray rate [Hz, sim time]; 0: off"),
     "command_timeout_s": (20.0, "lockstep: wall time to wait for a controller's command before giving up [s]"),
+    "resend_after_s": (1.0, "lockstep: wall time after which a vehicle whose command is missing gets its step's "
+                            "sensor messages and manifest again (a restarted controller catches up) [s]"),
+    "command_hold_s": (0.5, "realtime: a command older than this [s, sim time] is dropped and the vehicle's "
+                            "thrusters idle (its controller is gone)"),
     "wait_for_ground_truth_subscribers": (False, "do not start until every ground-truth topic has a subscriber "
                                                  "(a monitor or recorder that must not miss the start)"),
     "exit_when_done": (True, "exit after the mission; false: keep publishing the final status until stopped"),
@@ -125,6 +129,10 @@ class SimulatorNode(Node):
         markers = float(self._param("markers_rate_hz"))
         self.marker_every = max(1, int(round(sc.controller.rate_hz / markers))) if markers > 0 else 0
         self.command_timeout = float(self._param("command_timeout_s"))
+        self.resend_after = float(self._param("resend_after_s"))
+        self.command_hold_ns = int(round(float(self._param("command_hold_s")) * 1e9))
+        self._step_msgs: list[list] = [[] for _ in range(sc.n)]
+        self.resent = 0
         # Publishers (all reliable: a lockstep run loses nothing, recorders get every message).
         self.clock_pub = self._publisher(Clock, "/clock", CLOCK_QOS)
         self.current_pub = self._publisher(Vector3Stamped, CURRENT_TOPIC, RECORD_QOS)
@@ -254,6 +262,7 @@ class SimulatorNode(Node):
         self._sent_wall[ns] = time.monotonic()
         if len(self._sent_wall) > 1000:
             self._sent_wall.pop(next(iter(self._sent_wall)))
+        sent = self._step_msgs = [[] for _ in range(self.n)]
         mask, value, when = streams["neighbour"]
         for h, pub in enumerate(self.neighbour_pubs):
             if mask[h]:
@@ -262,6 +271,7 @@ class SimulatorNode(Node):
                 pt = msg.point
                 pt.x, pt.y, pt.z = value[h]
                 self._publish(pub, msg)
+                sent[self.owner[h]].append((pub, msg))
         nu_true = ground_velocity(self.x, water).T.tolist()
         x = self.x.T.tolist()
         dvl_m, dvl_v, dvl_t = streams["dvl"]
@@ -278,6 +288,7 @@ class SimulatorNode(Node):
                 lin = dvl.twist.twist.linear
                 lin.x, lin.y, lin.z = dvl_v[i]
                 self._publish(p["dvl"], dvl)
+                sent[i].append((p["dvl"], dvl))
             if imu_m[i]:
                 imu = msgs["imu"]
                 imu.header.stamp = imu_t[i]
@@ -285,20 +296,24 @@ class SimulatorNode(Node):
                 q.x, q.y, q.z, q.w = yaw_to_quaternion(imu_v[i][0])
                 imu.angular_velocity.z = imu_v[i][1]
                 self._publish(p["imu"], imu)
+                sent[i].append((p["imu"], imu))
             if dep_m[i]:
                 pr = msgs["pressure"]
                 pr.header.stamp = dep_t[i]
                 pr.fluid_pressure = depth_to_pressure(dep_v[i])
                 self._publish(p["pressure"], pr)
+                sent[i].append((p["pressure"], pr))
             prox = msgs["proximity"]
             prox.header.stamp = stamp
             prox.poses = [_pose(c) for c in contacts[i]]
             self._publish(p["proximity"], prox)
+            sent[i].append((p["proximity"], prox))
             if "usbl" in p and usb_m[i]:
                 u = msgs["usbl"]
                 u.header.stamp = usb_t[i]
                 u.point.x, u.point.y, u.point.z = usb_v[i]
                 self._publish(p["usbl"], u)
+                sent[i].append((p["usbl"], u))
             gt = msgs["gt"]
             gt.header.stamp = stamp
             pos = gt.pose.pose.position
@@ -317,14 +332,26 @@ class SimulatorNode(Node):
             self._publish(self.marker_pub, self._markers(stamp, dist))
         if lockstep:
             for i in range(self.n):
-                arr = DiagnosticArray()
-                arr.header.stamp = stamp
-                arr.status = [DiagnosticStatus(name=f"{self.names[i]}/lockstep", hardware_id=self.names[i],
-                                               message="sensor messages sent so far, per topic",
-                                               values=[KeyValue(key=tp, value=str(self.published.get(tp, 0)))
-                                                       for tp in self.sensor_topics[i]])]
-                self._publish(self.pubs[i]["lockstep"], arr)
+                self._publish_manifest(i, stamp)
         self.publish_clock(ns)
+
+    def _publish_manifest(self, i: int, stamp) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = stamp
+        arr.status = [DiagnosticStatus(name=f"{self.names[i]}/lockstep", hardware_id=self.names[i],
+                                       message="sensor messages sent so far, per topic",
+                                       values=[KeyValue(key=tp, value=str(self.published.get(tp, 0)))
+                                               for tp in self.sensor_topics[i]])]
+        self._publish(self.pubs[i]["lockstep"], arr)
+
+    def resend(self, i: int) -> None:
+        """Vehicle i's sensor messages of the current step again, its manifest and /clock (lockstep): a
+        controller restarted mid-mission missed them, and the simulator waits for its command."""
+        for pub, msg in self._step_msgs[i]:
+            self._publish(pub, msg)
+        self._publish_manifest(i, to_time(self.t_ns))
+        self.publish_clock(self.t_ns)
+        self.resent += 1
 
     def _sample(self, t: float, ns: int, water: np.ndarray) -> tuple[dict, np.ndarray]:
         """Each sensor stream's (delivered mask, values, stamps) at this step, and the true neighbour distances.
@@ -396,7 +423,7 @@ class SimulatorNode(Node):
         wall = time.monotonic() - self.wall_start if self.wall_start is not None else 0.0
         values = [("mode", self.mode), ("rate", self.rate), ("step", self.k), ("steps", self.steps),
                   ("t", self.mission_time), ("wall_s", wall), ("finished", "true" if finished else "false"),
-                  ("bad_commands", self.bad_commands)]
+                  ("bad_commands", self.bad_commands), ("resent_steps", self.resent)]
         if self.latencies_s:
             lat = np.array(self.latencies_s)
             values += [("latency_p50_ms", 1e3 * float(np.percentile(lat, 50))),
@@ -414,6 +441,11 @@ class SimulatorNode(Node):
         h = self.dt_ns * 1e-9 / self.sub
         t = self.mission_time
         tau = self.tau
+        if self.mode == "realtime":
+            stale = self.t_ns - self.cmd_stamp > self.command_hold_ns
+            if stale.any():
+                tau = tau.copy()
+                tau[:, stale] = 0.0                     # no controller: the thrusters idle
         for vehicle, at in self.thrusters_off:
             if t >= at:
                 tau = tau.copy()
@@ -510,7 +542,16 @@ def run_lockstep(executor, sim: SimulatorNode, on_step=None) -> None:
     while not sim.finished:
         sim.publish_step(lockstep=True)
         fut = sim.commands_future()
-        executor.spin_until_future_complete(fut, timeout_sec=sim.command_timeout)
+        waited = 0.0
+        while True:
+            slice_s = min(sim.resend_after, sim.command_timeout - waited) if sim.resend_after > 0 else sim.command_timeout
+            executor.spin_until_future_complete(fut, timeout_sec=max(slice_s, 0.0))
+            waited += slice_s
+            if fut.done() or waited >= sim.command_timeout:
+                break
+            for i in range(sim.n):
+                if sim.cmd_stamp[i] != sim.t_ns:
+                    sim.resend(i)
         if not fut.done():
             raise SimulationError(
                 f"no command stamped t = {sim.mission_time:.2f} s from {', '.join(sim.missing_commands())} within "

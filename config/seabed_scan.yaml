@@ -28,7 +28,7 @@ controller:
     sensing_range_m: 4.0
     steady_state_error_m: 0.1
     decay_rate_per_s: 0.2
-  gains: {k_E: 0.03, k_P: 2.0, k_V: 14.0, k_I: 1.5}   # see README, "Gains"
+  gains: {k_E: 0.015, k_P: 2.0, k_V: 14.0, k_I: 5.0}   # see README, "Gains"
   velocity_funnel: {rho_inf_mps: [0.4, 0.4, 0.4], decay_rate_per_s: 0.5, initial_margin: 2.0, initial_min_mps: 0.6}
   yaw: {k_psi: 1.0, k_r: 0.6, blend_speed_mps: 0.1}
   depth: {target_m: 10.0, k_p: 40.0, k_i: 8.0, k_d: 30.0, integral_limit_n: 5.0}

@@ -144,3 +144,21 @@ def test_bad_config_exits_2_without_starting_anything(tmp_path):
     assert err.strip().startswith("error: fleet.edges on the desired formation: not infinitesimally rigid")
     assert "Traceback" not in err
     assert not (tmp_path / "x").exists()
+
+
+def test_restart_on_crash_brings_a_killed_controller_back_and_the_mission_passes(tmp_path):
+    # A scripted controller_crash fault kills auv2's process at t = 12 s; --restart-on-crash starts it
+    # again, it resynchronises with the lockstep simulator (which resends the step it missed) and the
+    # fleet still meets the specification.
+    out = tmp_path / "restart"
+    p = bringup("--out", str(out), "--duration", "35", "--restart-on-crash", "--json",
+                "--set", "faults=[{kind: controller_crash, vehicle: 2, at_s: 12}]")
+    stdout, stderr = p.communicate(timeout=400)
+    assert p.returncode == 0, stderr[-2000:]
+    m = json.loads(stdout.strip().splitlines()[-1])
+    kinds = [(e["event"], e["vehicle"]) for e in m["events"]]
+    assert kinds == [("controller_killed", 2), ("controller_restarted", 2)]
+    assert m["events"][0]["t_s"] >= 12.0
+    assert m["resent_steps"] >= 1
+    assert "resynchronised" in (out / "auv2.log").read_text()
+    assert m["funnel_violations"] == 0 and m["min_pair_distance_m"] > 0.4
