@@ -310,7 +310,8 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
     m.update(scenario=sc.name, config=sc.source, seed=sc.seed, vehicles=sc.n, control_rate_hz=sc.controller.rate_hz,
              physics_rate_hz=sc.physics_rate, mode="realtime" if realtime else "lockstep", rate=rate,
              domain_id=domain, processes=1 + sc.n, launch_wall_time_s=time.monotonic() - wall0, graph_nodes=graph,
-             events=events, resent_steps=int(float(sim_status.get("resent_steps", 0))))
+             events=events, resent_steps=int(float(sim_status.get("resent_steps", 0))),
+             faults=[{"kind": f.kind, "vehicle": f.vehicle, "at_s": f.at_s} for f in sc.faults])
     if bag is not None:
         m["bag"] = str(bag_path)
         m["bag_messages"] = dict(sorted(bag.counts.items()))

@@ -127,6 +127,7 @@ def compute_metrics(rec: RunRecord, settle_time: float, wall_time: float | None 
     m["first_violation_s"] = br[0]["start_s"] if br else None
     m["breaches"] = br[:50]
     m["breach_count"] = len(br)
+    m["breaches_per_edge"] = breaches_per_edge(br)
     if wall_time is not None:
         m["wall_time_s"] = float(wall_time)
         m["realtime_factor"] = sim_time / wall_time if wall_time > 0 else math.inf
@@ -165,7 +166,44 @@ def summary(m: dict) -> str:
     if "realtime_factor" in m:
         lines.append(f"sim / wall time              {m['sim_time_s']:.1f} s / {m['wall_time_s']:.2f} s "
                      f"= {m['realtime_factor']:.0f}x real time")
+    lines += breach_lines(m)
     for name, ok in spec["checks"].items():
         lines.append(f"  [{'pass' if ok else 'FAIL'}] {name}")
     lines.append("specification: " + ("PASSED" if spec["passed"] else "FAILED"))
     return "\n".join(lines)
+
+
+def breaches_per_edge(breaches: list[dict]) -> list[dict]:
+    """Every breach interval grouped per edge: count, first start, last end, worst error; worst first."""
+    per: dict[tuple[int, int], dict] = {}
+    for b in breaches:
+        key = (int(b["edge"][0]), int(b["edge"][1]))
+        g = per.setdefault(key, {"edge": list(key), "count": 0, "first_s": b["start_s"], "last_s": b["end_s"],
+                                 "worst_error_m": 0.0})
+        g["count"] += 1
+        g["first_s"] = min(g["first_s"], b["start_s"])
+        g["last_s"] = max(g["last_s"], b["end_s"])
+        if abs(b["worst_error_m"]) > abs(g["worst_error_m"]):
+            g["worst_error_m"] = b["worst_error_m"]
+    return sorted(per.values(), key=lambda g: -abs(g["worst_error_m"]))
+
+
+def breach_lines(m: dict, limit: int = 10) -> list[str]:
+    """Terminal lines for the breaches, per edge, edges touching a faulted vehicle marked."""
+    per = m.get("breaches_per_edge") or []
+    if not per:
+        return []
+    faulted = {f["vehicle"]: f for f in m.get("faults", [])}
+    lines = [f"funnel breaches              {m.get('breach_count', 0)} intervals on {len(per)} edges"]
+    for g in per[:limit]:
+        i, j = g["edge"]
+        note = ""
+        for v in (i, j):
+            if v in faulted:
+                f = faulted[v]
+                note = f"  <- edge to vehicle {v} ({f['kind']} at {f['at_s']:g} s)"
+        lines.append(f"  edge ({i}, {j}): {g['count']:4d} x, {g['first_s']:7.2f} .. {g['last_s']:7.2f} s, "
+                     f"worst e = {g['worst_error_m']:+.3f} m{note}")
+    if len(per) > limit:
+        lines.append(f"  ... {len(per) - limit} more edges in metrics.json")
+    return lines

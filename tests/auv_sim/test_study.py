@@ -90,3 +90,23 @@ def test_bad_config_exits_2_with_one_line_and_no_traceback(tmp_path):
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
     assert r.stderr.strip().splitlines()[-1] == "error: controller.gains.k_E = -1: must be > 0"
+
+
+def test_dead_follower_survivors_never_collide_and_the_report_names_its_edges():
+    from itertools import combinations
+
+    from auv_sim.metrics import summary
+
+    sc = load_scenario(None, {"duration_s": 110, "faults": [{"kind": "thrusters_off", "vehicle": 4, "at_s": 60}]})
+    m, rec = run_study(sc)
+    p = rec.position
+    survivors = [0, 1, 2, 3]
+    closest = min(np.linalg.norm(p[:, i] - p[:, j], axis=1).min() for i, j in combinations(survivors, 2))
+    assert closest > sc.controller.funnel.safety_distance
+    edges = {tuple(g["edge"]) for g in m["breaches_per_edge"]}
+    assert {(1, 4), (3, 4)} <= edges                      # the dead vehicle's edges are reported
+    first = {tuple(g["edge"]): g["first_s"] for g in m["breaches_per_edge"]}
+    assert min(first.values()) >= 60.0                    # nothing breached before the fault
+    text = summary(m)
+    assert "edge (1, 4)" in text and "edge to vehicle 4 (thrusters_off at 60 s)" in text
+    assert m["faults"] == [{"kind": "thrusters_off", "vehicle": 4, "at_s": 60.0}]
