@@ -8,6 +8,7 @@ formation: the shape is defined up to rotation, translation and reflection).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,3 +67,84 @@ def explicit(positions: np.ndarray, edges: tuple[tuple[int, int], ...], leader: 
     if q.ndim != 2 or q.shape[1] not in (2, 3):
         raise ConfigError(f"formation.positions_m: need one [north, east] (or [n, e, d]) row per vehicle, got shape {q.shape}")
     return Formation(q, Graph(len(q), tuple(edges)), leader)
+
+
+def _independent(q: np.ndarray, v_point: np.ndarray, cands: list[int], need: int, reach: float) -> list[int]:
+    """Up to ``need`` of ``cands`` (nearest first, within ``reach``) affinely independent with ``v_point``."""
+    chosen: list[int] = []
+    dist = np.linalg.norm(q[cands] - v_point, axis=1)
+    for k in np.argsort(dist, kind="stable"):
+        if dist[k] > reach:
+            break
+        trial = chosen + [cands[int(k)]]
+        dirs = q[trial] - v_point
+        if np.linalg.matrix_rank(dirs, tol=1e-6 * max(1.0, float(np.abs(dirs).max()))) == len(trial):
+            chosen = trial
+        if len(chosen) == need:
+            break
+    return chosen
+
+
+def _henneberg(points: np.ndarray, n: int, reach: float) -> tuple[np.ndarray, tuple[tuple[int, int], ...]]:
+    """Pick ``n`` of ``points`` (m, d) in a Henneberg type-I order: each new vertex joins the d nearest
+    placed ones (within ``reach``) that are affinely independent with it, so the framework is minimally
+    rigid (d n - d(d+1)/2 edges) and, at these positions, infinitesimally rigid. The first acceptable
+    remaining point is taken each time, so the points' order shapes the formation."""
+    d = points.shape[1]
+    placed = [0]
+    edges: list[tuple[int, int]] = []
+    left = list(range(1, len(points)))
+    while len(placed) < n:
+        need = min(len(placed), d)
+        for idx, cand in enumerate(left):
+            chosen = _independent(points, points[cand], placed, need, reach)
+            if len(chosen) == need:
+                v = len(placed)
+                edges += [(placed.index(u), v) for u in sorted(chosen, key=placed.index)]
+                placed.append(cand)
+                del left[idx]
+                break
+        else:
+            raise ConfigError(f"formation: only {len(placed)} of {n} vehicles could be placed rigidly; "
+                              f"use fewer vehicles or another formation kind")
+    return points[placed], tuple(edges)
+
+
+def lattice(n: int, spacing: float, dim: int = 2) -> Formation:
+    """``n`` vehicles on a triangular lattice (stacked, offset layers in 3D) of ``spacing`` [m], leader 0 at
+    the front, rows astern (south); edges by a Henneberg construction (see :func:`_henneberg`)."""
+    if not (isinstance(n, int) and n >= dim + 1):
+        raise ConfigError(f"fleet.vehicles = {n}: a {dim}D lattice formation needs at least {dim + 1} vehicles")
+    if not spacing > 0:
+        raise ConfigError(f"formation.spacing_m = {spacing}: must be > 0")
+    h = math.sqrt(3.0) / 2.0
+    layers = 1 if dim == 2 else max(2, int(math.ceil(n ** (1.0 / 3.0))))
+    cols = max(2, int(math.ceil(math.sqrt(n / layers))))
+    rows = int(math.ceil(n / (layers * cols))) + 1
+    pts = []
+    for r in range(rows):
+        for k in range(cols):
+            for layer in range(layers):          # a column through the layers first: 3D gets its tetrahedra early
+                off_e, off_n = (0.5 * (layer % 2), h / 3.0 * (layer % 2))
+                p = [-(r * h + off_n), k + 0.5 * (r % 2) + off_e]
+                pts.append(p + [layer * math.sqrt(2.0 / 3.0)] if dim == 3 else [-(r * h), k + 0.5 * (r % 2)])
+    pts = np.unique(np.round(np.array(pts), 9), axis=0) if dim == 2 else np.array(pts)
+    if dim == 2:
+        pts = pts[np.lexsort((pts[:, 1], -pts[:, 0]))]          # row by row from the front
+    q, edges = _henneberg(pts * spacing, n, reach=1.8 * spacing)
+    q[:, 1] -= q[:, 1].mean()
+    return Formation(q, Graph(n, edges), 0)
+
+
+def ring(n: int, spacing: float) -> Formation:
+    """``n`` vehicles on a circle, neighbours ``spacing`` [m] apart, each joined to the two before it
+    (three points of a circle are never collinear: minimally and infinitesimally rigid); leader 0."""
+    if not (isinstance(n, int) and n >= 3):
+        raise ConfigError(f"fleet.vehicles = {n}: a ring formation needs at least 3 vehicles")
+    if not spacing > 0:
+        raise ConfigError(f"formation.spacing_m = {spacing}: must be > 0")
+    radius = spacing / (2.0 * math.sin(math.pi / n))
+    a = np.arange(n) * 2.0 * math.pi / n
+    q = np.stack([radius * (np.cos(a) - 1.0), radius * np.sin(a)], axis=1)     # leader 0 at the front
+    edges = [(0, 1)] + [(u, v) for v in range(2, n) for u in (v - 2, v - 1)]
+    return Formation(q, Graph(n, tuple(edges)), 0)

@@ -16,7 +16,7 @@ import numpy as np
 from auv_formation.config import Section, load_yaml
 from auv_formation.control import ControllerSpec
 from auv_formation.errors import ConfigError, GraphError
-from auv_formation.formation import Formation, explicit, square
+from auv_formation.formation import Formation, explicit, lattice, ring, square
 from auv_formation.params import controller_from_section, trajectory_from_section
 from auv_formation.performance import check_funnel_spec
 from auv_formation.trajectory import Trajectory
@@ -224,7 +224,7 @@ def formation_from_section(s: Section, dims: int) -> Formation:
     if leader >= n:
         raise ConfigError(f"{s.field('leader')} = {leader}: no such vehicle (vehicles are 0..{n - 1})")
     f = s.section("formation")
-    kind = f.string("kind", "square", choices=("square", "explicit"))
+    kind = f.string("kind", "square", choices=("square", "explicit", "lattice", "ring"))
     edges_raw = s.raw("edges", None)
     if edges_raw is not None and not isinstance(edges_raw, list):
         raise ConfigError(f"{s.field('edges')}: must be a list of [i, j] pairs, got {edges_raw!r}")
@@ -234,7 +234,16 @@ def formation_from_section(s: Section, dims: int) -> Formation:
                 raise ConfigError(f"{s.field('edges')}[{k}]: an edge is a pair [i, j], got {e!r}")
     edges = tuple(tuple(e) for e in edges_raw) if edges_raw is not None else None
     try:
-        if kind == "square":
+        if kind in ("lattice", "ring"):
+            spacing = f.number("spacing_m", 1.5, low=0, low_open=True, unit="m")
+            if edges is not None:
+                raise ConfigError(f"{s.field('edges')}: a {kind} formation generates its own edges; remove fleet.edges")
+            if leader != 0:
+                raise ConfigError(f"{s.field('leader')} = {leader}: a {kind} formation is led by vehicle 0")
+            form = lattice(n, spacing, dim=dims) if kind == "lattice" else ring(n, spacing)
+            if kind == "ring" and dims == 3:
+                form = Formation(np.hstack([form.q, np.zeros((n, 1))]), form.graph, 0)
+        elif kind == "square":
             side = f.number("side_m", 1.0, low=0, low_open=True, unit="m")
             if n != 5:
                 raise ConfigError(f"{s.field('vehicles')} = {n}: the 'square' formation has 5 vehicles (leader at the centre)")
