@@ -549,6 +549,8 @@ def run_lockstep(executor, sim: SimulatorNode, on_step=None) -> None:
             waited += slice_s
             if fut.done() or waited >= sim.command_timeout:
                 break
+            if not sim.context.ok():
+                raise rclpy.executors.ExternalShutdownException()   # Ctrl-C: rclpy shut the context down
             for i in range(sim.n):
                 if sim.cmd_stamp[i] != sim.t_ns:
                     sim.resend(i)
