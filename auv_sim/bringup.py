@@ -75,9 +75,10 @@ def _domain_busy(domain: int, listen_s: float = 0.6) -> bool:
     """Whether any ROS participant on this host already uses ``domain``."""
     import rclpy
     from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
 
     ctx = Context()
-    rclpy.init(args=[], context=ctx, domain_id=domain)
+    rclpy.init(args=[], context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node("_domain_probe", context=ctx, start_parameter_services=False)
         end = time.monotonic() + listen_s
@@ -189,6 +190,7 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from auv_sim.bagio import BagWriter
     from auv_sim.live import MonitorNode
@@ -212,7 +214,7 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
     ros = ["--ros-args", "--params-file", str(params_file)]
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     ctx = Context()
-    rclpy.init(args=[], context=ctx, domain_id=domain)
+    rclpy.init(args=[], context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     monitor = MonitorNode(sc.n, context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(monitor)
@@ -390,7 +392,9 @@ def main(args: list[str] | None = None) -> int:
         stop["signal"] = signum
         raise KeyboardInterrupt
 
+    # Ctrl-C and SIGTERM are ours (the rclpy contexts here install no handlers): stop every child, always.
     signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     try:
         if ns.rate <= 0:
             raise ConfigError(f"--rate {ns.rate}: the real-time factor must be > 0")

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -219,8 +220,8 @@ def main(args: list[str] | None = None) -> int:
         end = time.monotonic() + ns.duration if ns.duration else None
         while rclpy.ok() and (end is None or time.monotonic() < end):
             rclpy.spin_once(node, timeout_sec=0.1)
-    except KeyboardInterrupt:
-        pass
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass                                    # Ctrl-C (rclpy's handler may shut the context down first)
     finally:
         bag.close()
         if node is not None:
