@@ -237,6 +237,8 @@ class ConditionerSpec:
     """Largest accepted lead of a stamp over the controller's clock [s]."""
     max_prediction_s: float = 0.5
     """Longest extrapolation of a filtered neighbour before it is held [s]."""
+    dvl_imu: bool = True
+    """Propagate the DVL velocity to the control time with the IMU's accelerometer, when it reports one."""
 
     def __post_init__(self) -> None:
         for name in ("alpha", "neighbour_timeout_s", "dvl_timeout_s", "imu_timeout_s", "depth_timeout_s",

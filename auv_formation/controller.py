@@ -10,7 +10,7 @@ topic                      type                                   content
 ========================== ====================================== =========================
 ``neighbours/<auvJ>``      geometry_msgs/PointStamped             position of neighbour J [m, own body frame FRD]
 ``dvl``                    geometry_msgs/TwistWithCovarianceStamped  velocity over ground u, v, w [m/s, FRD]
-``imu``                    sensor_msgs/Imu                        heading (attitude in ``map_ned``), yaw rate
+``imu``                    sensor_msgs/Imu                        heading (attitude in ``map_ned``), yaw rate, accelerometer
 ``pressure``               sensor_msgs/FluidPressure              depth from absolute pressure [Pa]
 ``proximity``              geometry_msgs/PoseArray                proximity-sonar contacts: any vehicle nearby [m, own body frame]
 ``usbl`` (leader only)     geometry_msgs/PointStamped             absolute position [m, ``map_ned``]
@@ -249,7 +249,11 @@ class FormationControllerNode(Node):
             q, w = msg.orientation, msg.angular_velocity
             psi = quaternion_to_yaw(q.x, q.y, q.z, q.w) if finite(q.x, q.y, q.z, q.w) else math.nan
             stamp, now = self._times(msg)
-            self.conditioner.submit_imu(np.array([True]), np.array([psi]), np.array([w.z]), stamp, now)
+            a = msg.linear_acceleration
+            # REP 145: covariance[0] = -1 means no accelerometer; NaN fields are dropped by the conditioner.
+            force = (None if msg.linear_acceleration_covariance[0] == -1.0
+                     else np.array([[a.x, a.y, a.z]], dtype=float))
+            self.conditioner.submit_imu(np.array([True]), np.array([psi]), np.array([w.z]), stamp, now, force=force)
             self._have["imu"] = True
 
     def _on_pressure(self, msg: FluidPressure) -> None:

@@ -34,6 +34,13 @@ estimated relative velocity over its age. The position the distance law
 sees is not smoothed: a smoothing filter's lag destabilises the formation's
 fast modes.
 
+With ``dvl_imu`` on (the default) and an IMU that reports accelerations, the
+DVL velocity is propagated from its stamp to the control time with the
+accelerometer (rotated to compass axes with the heading of each IMU sample,
+gravity removed, held between samples): a slow and late DVL (5-20 Hz, tens of
+ms) then looks to the velocity loop like a fresh one. A missing or non-finite
+acceleration falls back to holding the DVL value.
+
 Everything is vectorised like :mod:`auv_formation.control`: leading batch
 axes, then vehicles (n) or half-edges (H).
 """
@@ -47,7 +54,11 @@ import numpy as np
 from auv_formation.control import ConditionerSpec, Measurements, phasor, rotate
 
 STREAMS = ("neighbour", "dvl", "imu", "depth", "usbl")
-REASONS = ("non_finite", "out_of_order", "future", "frame")
+GRAVITY = 9.81
+"""[m/s^2]; a level accelerometer at rest reads -GRAVITY on its (down) z axis (specific force)."""
+ACCEL_HISTORY = 32
+"""IMU samples kept to propagate the DVL (1.3 s at 25 Hz: more than any DVL latency plus period)."""
+REASONS = ("non_finite", "out_of_order", "future", "frame", "implausible")
 
 
 @dataclass
@@ -101,6 +112,11 @@ class MeasurementConditioner:
         self.t_usbl = np.full(B + (n,), -np.inf)
         self.rejected = {r: 0 for r in REASONS}
         self.health: Health | None = None
+        # DVL propagation: the DVL velocity in compass axes at its stamp, and the accelerometer's history.
+        self.v_dvl = np.zeros(B + (n, 3))         # [m/s, compass axes north, east, down]
+        self.acc_t = np.full((ACCEL_HISTORY,) + B + (n,), -np.inf)
+        self.acc_w = np.zeros((ACCEL_HISTORY,) + B + (n, 3))   # [m/s^2, compass axes], gravity removed
+        self._have_acc = False
 
     # -- validation --------------------------------------------------------
     def _accept(self, mask: np.ndarray, values: np.ndarray, stamp: np.ndarray, last: np.ndarray,
@@ -174,9 +190,15 @@ class MeasurementConditioner:
         if ok.any():
             self.nu[..., :3] = np.where(ok[..., None], velocity, self.nu[..., :3])
             self.t_dvl = np.where(ok, stamp, self.t_dvl)
+            if self.spec.dvl_imu:
+                age = np.where(np.isfinite(self.t_imu), stamp - self.t_imu, 0.0)
+                psi = self.heading + self.nu[..., 3] * np.clip(age, -1.0, 1.0)     # heading at the DVL stamp
+                v = rotate(np.ascontiguousarray(velocity), phasor(psi))
+                self.v_dvl = np.where(ok[..., None], v, self.v_dvl)
 
-    def submit_imu(self, mask, heading, yaw_rate, stamp, now: float) -> None:
-        """Heading psi (..., n) [rad] and yaw rate (..., n) [rad/s] at ``stamp`` [s]."""
+    def submit_imu(self, mask, heading, yaw_rate, stamp, now: float, force=None) -> None:
+        """Heading psi (..., n) [rad] and yaw rate (..., n) [rad/s] at ``stamp`` [s], and optionally the
+        accelerometer's specific force (..., n, 3) [m/s^2, body FRD; -9.81 on z at rest; NaN: none]."""
         both = np.stack([np.asarray(heading, dtype=float), np.asarray(yaw_rate, dtype=float)], axis=-1)
         stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
         ok = self._accept(mask, both, stamp, self.t_imu, now)
@@ -184,6 +206,42 @@ class MeasurementConditioner:
             self.heading = np.where(ok, both[..., 0], self.heading)
             self.nu[..., 3] = np.where(ok, both[..., 1], self.nu[..., 3])
             self.t_imu = np.where(ok, stamp, self.t_imu)
+            if force is not None and self.spec.dvl_imu:
+                f = np.asarray(force, dtype=float)
+                good = ok & np.isfinite(f).all(axis=-1)
+                # A level accelerometer reads about -g on its down axis; anything else (e.g. an all-zero
+                # placeholder) would integrate into nonsense: not used, counted.
+                plausible = np.abs(np.nan_to_num(f[..., 2], nan=0.0) + GRAVITY) < 3.0
+                self.rejected["implausible"] += int((good & ~plausible).sum())
+                good &= plausible
+                if good.any():
+                    a = f.copy()
+                    a[..., 2] += GRAVITY
+                    a = rotate(np.ascontiguousarray(a), phasor(both[..., 0]))
+                    self.acc_t = np.roll(self.acc_t, -1, axis=0)
+                    self.acc_w = np.roll(self.acc_w, -1, axis=0)
+                    self.acc_t[-1] = np.where(good, stamp, -np.inf)
+                    self.acc_w[-1] = np.where(good[..., None], a, 0.0)
+                    self._have_acc = True
+
+    def _propagated_velocity(self, t: float, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The DVL velocity advanced from its stamp to ``t`` with the accelerometer, in body axes
+        (..., n, 3), and where that was possible (..., n)."""
+        ts = self.acc_t                                        # (K, ..., n), increasing along K where valid
+        valid = np.isfinite(ts)
+        later = np.where(valid, ts, np.inf)
+        nxt = np.minimum.accumulate(later[::-1], axis=0)[::-1]    # earliest valid stamp at or after k ...
+        nxt = np.concatenate([nxt[1:], np.full((1,) + nxt.shape[1:], np.inf)], axis=0)   # ... strictly after
+        t0 = self.t_dvl
+        start = np.maximum(ts, t0)
+        end = np.minimum(nxt, t)
+        dur = np.where(valid, np.clip(end - start, 0.0, None), 0.0)
+        # The DVL stamp must be covered: some valid sample at or before it, within the history.
+        covered = (valid & (ts <= t0)).any(axis=0) & np.isfinite(t0)
+        dv = (self.acc_w * dur[..., None]).sum(axis=0)
+        v = self.v_dvl + dv
+        body = rotate(np.ascontiguousarray(v), phasor(heading).conj())
+        return body, covered
 
     def submit_depth(self, mask, depth, stamp, now: float) -> None:
         """Depth (..., n) [m] at ``stamp`` [s]."""
@@ -241,7 +299,12 @@ class MeasurementConditioner:
             world = np.stack([c * v[..., 0] - sn * v[..., 1], sn * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
             position = position + world * np.clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)[..., None]
         nbr_v = np.where(nb_ok[..., None], self.w_est, 0.0) if s.filter else None
-        m = Measurements(rel=rel, nu=self.nu.copy(), depth=self.depth.copy(), heading=heading, position=position,
+        nu = self.nu.copy()
+        if s.dvl_imu and self._have_acc:
+            body, covered = self._propagated_velocity(t, heading)
+            covered &= t - self.t_dvl > 1e-9                 # a DVL sample of this very instant is used as is
+            nu[..., :3] = np.where(covered[..., None], body, nu[..., :3])
+        m = Measurements(rel=rel, nu=nu, depth=self.depth.copy(), heading=heading, position=position,
                          rel_ok=nb_ok, nbr_velocity=nbr_v)
         self.health = Health(neighbour_ok=nb_ok, dvl_ok=age_dvl <= s.dvl_timeout_s, imu_ok=imu_ok,
                              depth_ok=age_depth <= s.depth_timeout_s, usbl_ok=usbl_ok,

@@ -71,6 +71,7 @@ def controller_from_section(s: Section) -> ControllerSpec:
     ms = s.section("measurements")
     md = ConditionerSpec()
     meas = ConditionerSpec(filter=ms.boolean("filter", md.filter), smooth=ms.boolean("smooth", md.smooth),
+                           dvl_imu=ms.boolean("dvl_imu", md.dvl_imu),
                            alpha=ms.number("alpha", md.alpha, low=0, low_open=True, high=1),
                            neighbour_timeout_s=ms.number("neighbour_timeout_s", md.neighbour_timeout_s, low=0, low_open=True, unit="s"),
                            dvl_timeout_s=ms.number("dvl_timeout_s", md.dvl_timeout_s, low=0, low_open=True, unit="s"),

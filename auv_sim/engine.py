@@ -26,9 +26,9 @@ from auv_formation.control import FormationController
 from auv_formation.estimation import MeasurementConditioner
 from auv_sim.current import OceanCurrent
 from auv_sim.metrics import RunRecord
-from auv_sim.model import LBV150Params, PlantArrays, dynamics_accel, ground_velocity, relative_velocity, integrate
+from auv_sim.model import U, LBV150Params, PlantArrays, dynamics_accel, ground_velocity, integrate, relative_velocity
 from auv_sim.scenario import Scenario
-from auv_sim.sensors import SensorModel, SensorSuite, feed
+from auv_sim.sensors import SensorModel, SensorSuite, feed, specific_force
 
 
 @dataclass
@@ -191,6 +191,7 @@ class Simulation:
         sonar_range = sc.sensors.proximity_range
 
         x = self.x
+        u_prev = plant.input_acceleration(np.zeros((4,) + x.shape[1:]))      # thrusters idle before the start
         start = time.perf_counter()
         for k in range(K):
             self._k = k
@@ -200,7 +201,9 @@ class Simulation:
                 m, _ = measure(x, water[i0])
                 health = None
             else:
-                deliveries, _ = self.suite.sample(t, x, water[i0])
+                # What the accelerometers read now: the dynamics under the command held until now.
+                force = specific_force(x, dynamics_accel(t, x, u_prev, plant, water[i0])[U:])
+                deliveries, _ = self.suite.sample(t, x, water[i0], force)
                 feed(self.conditioner, deliveries, t)
                 m, health = self.conditioner.measurements(t)
             if avoid_radius:
@@ -220,7 +223,7 @@ class Simulation:
                 if t >= at:
                     u = u.copy()
                     u[..., vehicle] = 0.0                                   # thrusters dead: it drifts
-            u = plant.input_acceleration(u)
+            u = u_prev = plant.input_acceleration(u)
             for j in range(sub):
                 i = i0 + 2 * j
                 x = integrate(dynamics_accel, t + j * h, x, h, u, plant, (water[i], water[i + 1], water[i + 2]))

@@ -45,6 +45,7 @@ def controller_section(sc: Scenario) -> dict:
         "limits.max_speed_mps": c.limits.max_speed, "limits.max_force_n": list(c.limits.max_force),
         "limits.max_torque_nm": c.limits.max_torque,
         "measurements.filter": c.measurements.filter, "measurements.smooth": c.measurements.smooth,
+        "measurements.dvl_imu": c.measurements.dvl_imu,
         "measurements.alpha": c.measurements.alpha,
         "measurements.neighbour_timeout_s": c.measurements.neighbour_timeout_s,
         "measurements.dvl_timeout_s": c.measurements.dvl_timeout_s,

@@ -340,6 +340,7 @@ def sensors_from_section(s: Section) -> SensorsSpec:
     prox = s.section("proximity")
     spec = SensorsSpec(relative=_stream(rel, "m"), dvl=_stream(dvl, "mps"), imu=_stream(imu, "deg"),
                        yaw_rate_noise=imu.number("yaw_rate_noise_dps", 0.0, low=0),
+                       accel_noise=imu.number("accel_noise_mps2", 0.0, low=0),
                        depth=_stream(dep, "m"), usbl=_stream(usb, "m"),
                        proximity_range=prox.number("range_m", SensorsSpec.proximity_range, low=0, low_open=True, unit="m"))
     for sec in (rel, dvl, imu, dep, usb, prox):

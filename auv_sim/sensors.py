@@ -147,6 +147,8 @@ class SensorsSpec:
     imu: StreamSpec = field(default_factory=StreamSpec)
     """noise: heading [deg]; yaw-rate noise is ``yaw_rate_noise`` [deg/s]."""
     yaw_rate_noise: float = 0.0
+    accel_noise: float = 0.0
+    """White noise on the IMU's accelerometer [m/s^2] (the IMU always carries it, at the IMU's rate)."""
     depth: StreamSpec = field(default_factory=StreamSpec)
     usbl: StreamSpec = field(default_factory=StreamSpec)
     proximity_range: float = 1.0
@@ -204,11 +206,14 @@ class SensorSuite:
         self._last_sample = {name: np.full(self.B + (rows.get(name, n),), -np.inf)
                              for name in ("relative", "dvl", "imu", "depth", "usbl")}
 
-    def _state_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """State (8, *B, rows) and water interpolated at per-row times ``s`` (*B, rows), rows = n."""
+    def _state_at(self, s: np.ndarray, with_accel: bool = False):
+        """State (8, *B, rows) and water interpolated at per-row times ``s`` (*B, rows), rows = n
+        (and the specific force (3, *B, rows) with ``with_accel``)."""
         times = np.array([h[0] for h in self._hist])
         xs = np.stack([h[1] for h in self._hist])            # (T, 8, *B, n)
         ws = np.stack([h[2] for h in self._hist])            # (T, 2, *B, n)
+        if with_accel:
+            xs = np.concatenate([xs, np.stack([h[3] for h in self._hist])], axis=1)   # (T, 11, *B, n)
         j = np.clip(np.searchsorted(times, s, side="right") - 1, 0, len(times) - 1)
         j1 = np.minimum(j + 1, len(times) - 1)
         span = np.where(j1 > j, times[j1] - times[j], 1.0)
@@ -220,7 +225,11 @@ class SensorSuite:
         x[..., 3] = x0[..., 3] + np.angle(np.exp(1j * (x1[..., 3] - x0[..., 3]))) * w   # heading: shortest arc
         wa0 = np.moveaxis(ws, 1, -1)[(j, *idx)]
         wa1 = np.moveaxis(ws, 1, -1)[(j1, *idx)]
-        return np.moveaxis(x, -1, 0), np.moveaxis(wa0 + (wa1 - wa0) * w[..., None], -1, 0)
+        x = np.moveaxis(x, -1, 0)
+        water = np.moveaxis(wa0 + (wa1 - wa0) * w[..., None], -1, 0)
+        if with_accel:
+            return x[:8], water, x[8:]
+        return x, water
 
     def _due(self, name: str, t: float, rows_shape) -> tuple[np.ndarray, np.ndarray]:
         """(mask, acquisition time) of the newest sample of ``name`` delivered in (t - dt, t]."""
@@ -244,9 +253,16 @@ class SensorSuite:
         st = getattr(self.spec, name)
         return st.latency_s == 0 and st.rate_hz is None
 
-    def sample(self, t: float, x: np.ndarray, water: np.ndarray) -> tuple[dict[str, Delivery], np.ndarray]:
-        """Deliveries of every stream at control time ``t`` [s] for state ``x``, and the true neighbour distances."""
-        self._hist.append((t, x.copy(), np.array(water, dtype=float, copy=True)))
+    def sample(self, t: float, x: np.ndarray, water: np.ndarray, force: np.ndarray | None = None
+               ) -> tuple[dict[str, Delivery], np.ndarray]:
+        """Deliveries of every stream at control time ``t`` [s] for state ``x``, and the true neighbour distances.
+
+        ``force`` (3, *B, n) is the specific force an accelerometer would read at ``t`` [m/s^2, FRD]
+        (see :func:`specific_force`); without it the IMU carries NaN accelerations.
+        """
+        if force is None:
+            force = np.full((3,) + x.shape[1:], np.nan)
+        self._hist.append((t, x.copy(), np.array(water, dtype=float, copy=True), np.array(force, dtype=float)))
         if len(self._hist) > self.HISTORY:
             self._hist.pop(0)
         sp, rng = self.spec, self.rng
@@ -269,7 +285,10 @@ class SensorSuite:
         for name in ("dvl", "imu", "depth", "usbl"):
             st = getattr(sp, name)
             mask, s = self._due(name, t, n_shape)
-            xv, wv = (x, water) if self._ideal(name) else self._state_at(s)
+            if name == "imu":
+                xv, wv, fv = (x, water, force) if self._ideal(name) else self._state_at(s, with_accel=True)
+            else:
+                xv, wv = (x, water) if self._ideal(name) else self._state_at(s)
             if name == "dvl":
                 v = np.moveaxis(ground_velocity(xv, wv)[:3], 0, -1)
                 if st.noise:
@@ -280,7 +299,10 @@ class SensorSuite:
                 if st.bias:
                     psi = psi + np.radians(self._bias[name][..., 0])
                 r = xv[7] + (np.radians(rng.normal(0.0, sp.yaw_rate_noise, xv[7].shape)) if sp.yaw_rate_noise else 0.0)
-                out[name] = Delivery(mask, np.stack([psi, r], axis=-1), s)
+                f = np.moveaxis(fv, 0, -1)
+                if sp.accel_noise:
+                    f = f + rng.normal(0.0, sp.accel_noise, f.shape)
+                out[name] = Delivery(mask, np.concatenate([np.stack([psi, r], axis=-1), f], axis=-1), s)
             elif name == "depth":
                 d = xv[2] + (rng.normal(0.0, st.noise, xv[2].shape) if st.noise else 0.0)
                 out[name] = Delivery(mask, d + (self._bias[name][..., 0] if st.bias else 0.0), s)
@@ -292,10 +314,22 @@ class SensorSuite:
         return out, dist
 
 
+GRAVITY = 9.81
+"""[m/s^2]; an accelerometer at rest reads -GRAVITY on its (down-pointing) z axis."""
+
+
+def specific_force(x: np.ndarray, nu_r_dot: np.ndarray) -> np.ndarray:
+    """What a level accelerometer reads, (3, ...) [m/s^2, FRD]: the body-axes acceleration over ground
+    minus gravity. ``nu_r_dot`` (4, ...) is the model's acceleration relative to the water; the current's
+    own change (minutes) is neglected, so over ground ``a = nu_r_dot + omega x nu_r``."""
+    u, v, r = x[4], x[5], x[7]
+    return np.stack([nu_r_dot[0] - r * v, nu_r_dot[1] + r * u, nu_r_dot[2] - GRAVITY])
+
+
 def feed(conditioner, deliveries: dict[str, Delivery], now: float) -> None:
     """Submit one step's deliveries to a :class:`~auv_formation.estimation.MeasurementConditioner`."""
     d = deliveries["imu"]           # first: relative positions are rotated with the heading
-    conditioner.submit_imu(d.mask, d.value[..., 0], d.value[..., 1], d.stamp, now)
+    conditioner.submit_imu(d.mask, d.value[..., 0], d.value[..., 1], d.stamp, now, force=d.value[..., 2:5])
     d = deliveries["neighbour"]
     conditioner.submit_neighbours(d.mask, d.value, d.stamp, now)
     d = deliveries["dvl"]

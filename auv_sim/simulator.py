@@ -49,9 +49,9 @@ from auv_formation.ros import (CLOCK_QOS, COMMAND_QOS, CURRENT_TOPIC, MARKERS_TO
                                SIM_STATUS_TOPIC, WORLD_FRAME, Topics, body_frame, depth_to_pressure, finite, quiet_publisher,
                                to_ns, to_time, vehicle_name, yaw_to_quaternion)
 from auv_sim.current import OceanCurrent
-from auv_sim.model import PlantArrays, dynamics_accel, ground_velocity, relative_velocity, integrate
+from auv_sim.model import U, PlantArrays, dynamics_accel, ground_velocity, integrate, relative_velocity
 from auv_sim.scenario import DEFAULT_CONFIG, Scenario, load_scenario
-from auv_sim.sensors import SensorModel, SensorSuite
+from auv_sim.sensors import SensorModel, SensorSuite, specific_force
 
 
 class SimulationError(FormationError):
@@ -107,6 +107,7 @@ class SimulatorNode(Node):
         self.thruster_limits = sc.thrusters.limits()
         self.thrusters_off = [(f.vehicle, f.at_s) for f in sc.faults if f.kind == "thrusters_off"]
         self.plant = PlantArrays(sc.plant, (sc.n,))
+        self._u_last = self.plant.input_acceleration(np.zeros((4, sc.n)))   # what the plant got last step
         self.current = OceanCurrent(sc.current, np.random.default_rng(sc.seed + 1))
         self.funnel = sc.controller.funnel.for_distances(sc.formation.d_star())
         x0 = sc.initial_state()
@@ -241,7 +242,6 @@ class SimulatorNode(Node):
                  "usbl": PointStamped(), "proximity": PoseArray()}
             for key in ("dvl", "imu", "pressure", "proximity"):
                 d[key].header.frame_id = frame
-            d["imu"].linear_acceleration_covariance[0] = -1.0  # no accelerometer data
             d["usbl"].header.frame_id = WORLD_FRAME
             d["gt"].header.frame_id = WORLD_FRAME
             d["gt"].child_frame_id = frame
@@ -295,6 +295,8 @@ class SimulatorNode(Node):
                 q = imu.orientation
                 q.x, q.y, q.z, q.w = yaw_to_quaternion(imu_v[i][0])
                 imu.angular_velocity.z = imu_v[i][1]
+                acc = imu.linear_acceleration                 # specific force [m/s^2, FRD]: -9.81 on z at rest
+                acc.x, acc.y, acc.z = imu_v[i][2:5]
                 self._publish(p["imu"], imu)
                 sent[i].append((p["imu"], imu))
             if dep_m[i]:
@@ -360,6 +362,7 @@ class SimulatorNode(Node):
         ``sensors:`` section adds noise, bias, latency, rate and dropout (:class:`SensorSuite`) and then
         each message is stamped with its acquisition time.
         """
+        force = specific_force(self.x, dynamics_accel(t, self.x, self._u_last, self.plant, water)[U:])
         if self.suite is None:
             m, dist = self.sensors.measure(self.x, water)
             stamp = to_time(ns)
@@ -368,11 +371,11 @@ class SimulatorNode(Node):
             x = self.x.T.tolist()
             streams = {"neighbour": (m.rel_ok.tolist(), m.rel.tolist(), [stamp] * len(self.owner)),
                        "dvl": (every, [v[:3] for v in nu], [stamp] * self.n),
-                       "imu": (every, [(xi[3], v[3]) for xi, v in zip(x, nu)], [stamp] * self.n),
+                       "imu": (every, [(xi[3], v[3], *f) for xi, v, f in zip(x, nu, force.T.tolist())], [stamp] * self.n),
                        "depth": (every, [xi[2] for xi in x], [stamp] * self.n),
                        "usbl": (every, [xi[:3] for xi in x], [stamp] * self.n)}
             return streams, dist
-        deliveries, dist = self.suite.sample(t, self.x, water)
+        deliveries, dist = self.suite.sample(t, self.x, water, force)
         streams = {}
         for name, key in (("neighbour", "neighbour"), ("dvl", "dvl"), ("imu", "imu"), ("depth", "depth"),
                           ("usbl", "usbl")):
@@ -450,7 +453,7 @@ class SimulatorNode(Node):
             if t >= at:
                 tau = tau.copy()
                 tau[:, vehicle] = 0.0                   # dead thrusters: it drifts with the current
-        u = self.plant.input_acceleration(tau)
+        u = self._u_last = self.plant.input_acceleration(tau)
         for j in range(self.sub):
             tj = t + j * h
             water = (self._water(tj), self._water(tj + 0.5 * h), self._water(tj + h))

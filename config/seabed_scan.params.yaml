@@ -20,8 +20,8 @@
       max_speed_mps: 1.0
       max_force_n: [30.0, 30.0, 30.0]
       max_torque_nm: 5.0
-    measurements: {filter: false, smooth: false, alpha: 0.3, neighbour_timeout_s: 1.0, dvl_timeout_s: 1.0, imu_timeout_s: 0.5,
-      depth_timeout_s: 1.0, usbl_timeout_s: 2.0, max_future_s: 0.1, max_prediction_s: 0.5}
+    measurements: {filter: false, smooth: false, dvl_imu: true, alpha: 0.3, neighbour_timeout_s: 1.0, dvl_timeout_s: 1.0,
+      imu_timeout_s: 0.5, depth_timeout_s: 1.0, usbl_timeout_s: 2.0, max_future_s: 0.1, max_prediction_s: 0.5}
     avoidance: {radius_m: 0.6, gain: 0.2, min_gap_m: 0.02}
     trajectory:
       speed_mps: 0.5

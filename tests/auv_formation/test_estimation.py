@@ -88,3 +88,36 @@ def test_filter_compensates_measurement_latency():
     # Without the filter the law sees the 0.2 s old relative position: off by about |v_rel| * 0.2 s.
     assert raw.min() > 0.04
     assert late.max() < 0.01, late.max()
+
+
+def test_a_late_slow_dvl_is_propagated_to_now_with_the_accelerometer():
+    # The vehicle heads 30 degrees, accelerates at 0.5 m/s^2 along its body x axis from rest at t = 0.
+    # The IMU (with its accelerometer) arrives every 0.04 s; the DVL only at 5 Hz and 0.1 s late.
+    c = _conditioner()
+    psi, a = math.radians(30.0), 0.5
+    force = np.array([[a, 0.0, -9.81]])                        # specific force: gravity on the down axis
+    dvl_t = -1.0
+    for k in range(0, 26):
+        t = 0.04 * k
+        c.submit_imu(ONE, np.array([psi]), np.array([0.0]), np.array([t]), now=t, force=force)
+        if t - 0.1 >= dvl_t + 0.2 - 1e-9 and t >= 0.1:
+            dvl_t = t - 0.1
+            c.submit_dvl(ONE, np.array([[a * dvl_t, 0.0, 0.0]]), np.array([dvl_t]), now=t)
+    t = 0.04 * 25
+    m, _ = c.measurements(t)
+    assert c.t_dvl[0] < t - 0.1                                 # the held DVL is old ...
+    np.testing.assert_allclose(m.nu[0, :3], [a * t, 0.0, 0.0], atol=1e-9)   # ... the velocity is not
+    held = _conditioner(dvl_imu=False)
+    held.submit_imu(ONE, np.array([psi]), np.array([0.0]), np.array([0.0]), now=0.0, force=force)
+    held.submit_dvl(ONE, np.array([[a * c.t_dvl[0], 0.0, 0.0]]), c.t_dvl.copy(), now=t)
+    m_held, _ = held.measurements(t)
+    assert abs(m_held.nu[0, 0] - a * t) > 0.08                   # without it: the DVL age (0.18 s) times a
+
+
+def test_without_accelerations_the_dvl_is_held():
+    c = _conditioner()
+    c.submit_imu(ONE, np.array([0.0]), np.array([0.0]), np.array([0.0]), now=0.0,
+                 force=np.array([[math.nan, math.nan, math.nan]]))
+    c.submit_dvl(ONE, np.array([[0.3, 0.1, 0.0]]), np.array([0.0]), now=0.0)
+    m, _ = c.measurements(0.5)
+    np.testing.assert_allclose(m.nu[0, :3], [0.3, 0.1, 0.0])

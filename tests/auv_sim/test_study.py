@@ -110,3 +110,27 @@ def test_dead_follower_survivors_never_collide_and_the_report_names_its_edges():
     text = summary(m)
     assert "edge (1, 4)" in text and "edge to vehicle 4 (thrusters_off at 60 s)" in text
     assert m["faults"] == [{"kind": "thrusters_off", "vehicle": 4, "at_s": 60.0}]
+
+
+def test_noisy_late_and_lossy_sensors_still_meet_the_specification():
+    # The robustness issue's condition (config/seabed_scan_noisy.yaml): 1 cm / 0.5 cm/s noise, DVL and USBL
+    # at 20 Hz, 5 % dropout and 20 ms latency everywhere; the metrics are computed against ground truth.
+    sc = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml")
+    s = sc.sensors
+    assert (s.relative.noise, s.relative.latency_s, s.relative.dropout) == (0.01, 0.02, 0.05)
+    assert (s.dvl.noise, s.dvl.rate_hz, s.dvl.latency_s, s.dvl.dropout) == (0.005, 20.0, 0.02, 0.05)
+    assert (s.usbl.noise, s.usbl.rate_hz, s.usbl.latency_s, s.usbl.dropout) == (0.01, 20.0, 0.02, 0.05)
+    m, _ = run_study(sc)
+    assert m["funnel_violations"] == 0
+    assert m["max_abs_edge_error_after_settle_m"] < 0.1
+    assert m["min_pair_distance_m"] > 0.4
+    assert m["spec"]["passed"]
+
+
+def test_without_the_accelerometer_a_slow_late_dvl_breaks_the_specification():
+    # The same sensors with the DVL merely held between its (late) samples: the velocity loop sees a
+    # 20-70 ms old velocity and the formation leaves its funnels. This is what dvl_imu fixes.
+    sc = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml",
+                       {"controller": {"measurements": {"dvl_imu": False}}})
+    m, _ = run_study(sc)
+    assert not m["spec"]["passed"]

@@ -66,6 +66,7 @@ class FakeSensors:
         i.header.stamp, i.header.frame_id = stamp, self.frame
         i.orientation.x, i.orientation.y, i.orientation.z, i.orientation.w = yaw_to_quaternion(psi)
         i.angular_velocity.z = nu[3]
+        i.linear_acceleration.z = -9.81            # a level accelerometer in steady motion
         self._pub(self.imu, i)
         p = FluidPressure()
         p.header.stamp, p.header.frame_id = stamp, self.frame
@@ -174,6 +175,7 @@ def _msgs(node, ns, rel=REL, nu=(0.0, 0.0, 0.0, 0.0), psi=0.0, depth=10.0, frame
     i.header.stamp, i.header.frame_id = stamp, frame
     i.orientation.x, i.orientation.y, i.orientation.z, i.orientation.w = yaw_to_quaternion(psi)
     i.angular_velocity.z = nu[3]
+    i.linear_acceleration.z = -9.81
     p = FluidPressure()
     p.header.stamp, p.header.frame_id = stamp, frame
     p.fluid_pressure = depth_to_pressure(depth)

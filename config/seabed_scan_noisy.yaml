@@ -1,0 +1,65 @@
+# The seabed scan with realistic sensors (the robustness issue's condition): white noise of 1 cm on
+# relative positions and the USBL, 0.5 cm/s on the DVL, DVL and USBL at 20 Hz, 5 % dropout and 20 ms
+# latency on every stream; and the controller settings that hold the specification there (README,
+# "Robustness"). Everything else is config/seabed_scan.yaml:
+#
+# The seed paper's simulation study (section 5): five Seabotix LBV150 vehicles
+# scan the seabed along a compass-box search, holding a 1 m square with the
+# leader at its centre, in a 0.1-0.3 m/s current of slowly varying direction.
+name: seabed_scan_noisy
+seed: 7
+duration_s: 150          # formation forms (0-20 s), then the whole search (ends at ~143 s)
+settle_time_s: 25        # steady-state spec checked after exp(-t/5) has decayed
+physics_rate_hz: 25      # RK4 step; a whole multiple of controller.rate_hz
+
+fleet:
+  vehicles: 5
+  leader: 0
+  formation: {kind: square, side_m: 1.0}
+  edges: [[0, 1], [0, 2], [0, 3], [1, 2], [1, 4], [2, 3], [3, 4]]   # Figure 5
+
+initial:                 # start near the formation, at rest
+  depth_m: 10.0
+  depth_jitter_m: 0.1
+  position_jitter_m: 0.1
+  heading_deg: 0.0
+  heading_jitter_deg: 20.0
+
+controller:
+  dims: 2                # formation in the horizontal plane, depth by PID
+  rate_hz: 25
+  funnel:                # the paper's performance specification
+    safety_distance_m: 0.4
+    sensing_range_m: 4.0
+    steady_state_error_m: 0.1
+    decay_rate_per_s: 0.2
+  gains: {k_E: 0.012, k_P: 2.0, k_V: 8.0, k_Vi: 12.0, k_I: 7.0, k_F: 0.8}   # README, "Robustness"
+  measurements: {filter: true}   # neighbour velocities (for k_F) and latency compensation; DVL propagated by the IMU
+  velocity_funnel: {rho_inf_mps: [0.4, 0.4, 0.4], decay_rate_per_s: 0.5, initial_margin: 2.0, initial_min_mps: 0.6}
+  yaw: {k_psi: 1.0, k_r: 0.6, blend_speed_mps: 0.1}
+  depth: {target_m: 10.0, k_p: 40.0, k_i: 8.0, k_d: 30.0, integral_limit_n: 5.0}
+  limits: {max_speed_mps: 1.0, max_force_n: [30.0, 30.0, 30.0], max_torque_nm: 5.0}
+
+trajectory:
+  kind: compass_box
+  leg_m: 3.0
+  legs: 8
+  corner_cut_m: 1.2
+  speed_mps: 0.5
+  start_time_s: 20.0     # hold station while the formation forms
+  ramp_time_s: 8.0
+  origin_m: [0.0, 0.0]
+  heading_deg: 0.0
+  depth_m: 10.0
+
+current:
+  min_speed_mps: 0.1
+  max_speed_mps: 0.3
+  direction_swing_deg: 60.0
+  period_s: [60.0, 400.0]
+  mean_direction_deg: null   # drawn from the seed
+
+sensors:
+  relative: {noise_m: 0.01, latency_s: 0.02, dropout: 0.05}
+  dvl: {noise_mps: 0.005, rate_hz: 20, latency_s: 0.02, dropout: 0.05}
+  usbl: {noise_m: 0.01, rate_hz: 20, latency_s: 0.02, dropout: 0.05}
