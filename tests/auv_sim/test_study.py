@@ -134,3 +134,14 @@ def test_without_the_accelerometer_a_slow_late_dvl_breaks_the_specification():
                        {"controller": {"measurements": {"dvl_imu": False}}})
     m, _ = run_study(sc)
     assert not m["spec"]["passed"]
+
+
+def test_a_stopped_leader_does_not_make_the_fleet_collide():
+    from itertools import combinations
+
+    sc = load_scenario(None, {"duration_s": 110, "faults": [{"kind": "thrusters_off", "vehicle": 0, "at_s": 50}]})
+    m, rec = run_study(sc)
+    p = rec.position
+    closest = min(np.linalg.norm(p[:, i] - p[:, j], axis=1).min() for i, j in combinations(range(sc.n), 2))
+    assert closest > sc.controller.funnel.safety_distance
+    assert m["forces_finite"]
