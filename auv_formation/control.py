@@ -561,6 +561,7 @@ class FormationController:
         self._dims = d
         lim = spec.limits
         self._limits = np.array([*lim.max_force, lim.max_torque], dtype=float)
+        self._limits2 = self._limits[:2].copy()
         self._rho_v_inf = np.asarray(spec.velocity_funnel.rho_inf[:d], dtype=float)
         self._vmax = np.full(self.batch_shape + (self.n, d), lim.max_speed)
         self._vmin = -self._vmax
@@ -624,7 +625,7 @@ class FormationController:
         if give_up > 0.0 and self._any_given_up:
             rel_ok = ~self.given_up if rel_ok is None else rel_ok & ~self.given_up
         v_d, e = formation_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
-        if give_up > 0.0 and (self._any_outside or float(np.abs(e).max(initial=0.0)) >= self._narrowest(t)):
+        if give_up > 0.0 and (self._any_outside or np.count_nonzero(np.abs(e) >= self._narrowest(t))):
             outside = (e <= -rho_lo) | (e >= rho_hi)
             if m.rel_ok is not None:
                 outside &= m.rel_ok
@@ -671,7 +672,8 @@ class FormationController:
         vmax = spec.limits.max_speed
         speed = _norm(v_d)
         speed_limited = speed > vmax
-        v_d *= (vmax / np.fmax(speed, vmax))[..., None]
+        if np.count_nonzero(speed_limited):
+            v_d *= (vmax / np.fmax(speed, vmax))[..., None]
         if m.contacts is not None and spec.avoidance.radius > 0.0:
             # After the formation's speed limit, so a push away always wins over the formation's pull.
             ok = np.ones(m.contacts.shape[:-1], dtype=bool) if m.contacts_ok is None else m.contacts_ok
@@ -703,7 +705,8 @@ class FormationController:
             tau[..., 2], new_integral = depth_pid(m.depth, nu[..., 2], integral, dt, spec.depth)
             self.depth_integral = new_integral if health is None else np.where(health.depth_ok, new_integral, integral)
         tau[..., 3] = yaw_torque(v_d, nu[..., 3], spec.yaw)
-        self._saturated = (np.abs(tau[..., :2]) >= self._limits[:2]).any(axis=-1)
+        sat = np.abs(tau[..., :2]) >= self._limits2
+        self._saturated = sat[..., 0] | sat[..., 1]
         self._saturated |= speed_limited
         saturate(tau, self._limits)
         if health is not None:

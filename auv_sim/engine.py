@@ -208,7 +208,7 @@ class Simulation:
                 m, health = self.conditioner.measurements(t)
             if avoid_radius:
                 if self.ideal:       # measure() saw the true state: its closest pair decides
-                    if self.sensors.pair_distances.min() < avoid_radius:
+                    if np.count_nonzero(self.sensors.pair_distances < avoid_radius):
                         m.contacts, m.contacts_ok = self.sensors.contacts(x, sonar_range)
                 else:
                     m.contacts, m.contacts_ok = self.sensors.contacts(x, sonar_range, needed_within=avoid_radius)

@@ -192,10 +192,9 @@ def dynamics_accel(t: float, x: np.ndarray, a_tau: np.ndarray, plant: PlantArray
     out = np.empty_like(x)
     p = np.multiply(c, ur, out=out[X])   # eta_dot = J(psi) nu_r + V_c
     p -= s * vr
-    p += water[0]
     p = np.multiply(s, ur, out=out[Y])
     p += c * vr
-    p += water[1]
+    out[X:Z] += water
     out[Z:U] = x[W:]                     # z_dot = w_r (no vertical current), psi_dot = r
     acc = np.abs(nu)                     # a_tau - M^-1 (D(nu_r) nu_r + C(nu_r) nu_r)
     acc *= plant.d_quad
@@ -219,15 +218,17 @@ def rk4_step(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, u
     with forces, or ``f = dynamics_accel`` with ``plant.input_acceleration(tau)``.
     """
     h2 = 0.5 * dt
-    k = f(t, x, u, plant, water[0])
-    out = x + (dt / 6.0) * k
-    k = f(t + h2, x + h2 * k, u, plant, water[1])
-    out += (dt / 3.0) * k
-    k = f(t + h2, x + h2 * k, u, plant, water[1])
-    out += (dt / 3.0) * k
-    k = f(t + dt, x + dt * k, u, plant, water[2])
-    out += (dt / 6.0) * k
-    return out
+    k1 = f(t, x, u, plant, water[0])
+    k2 = f(t + h2, x + h2 * k1, u, plant, water[1])
+    k3 = f(t + h2, x + h2 * k2, u, plant, water[1])
+    k2 += k3
+    k2 += k2                                  # 2 (k2 + k3)
+    k4 = f(t + dt, x + dt * k3, u, plant, water[2])
+    k1 += k4
+    k1 += k2
+    k1 *= dt / 6.0
+    k1 += x
+    return k1
 
 
 #: Largest step times damping rate ``h * lambda`` that :func:`integrate` lets one RK4 step take: a
@@ -260,7 +261,7 @@ def integrate(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, 
     """
     # Fast path: every speed below the per-axis speed at which one step would be too stiff.
     thr = plant.stiff_speeds(dt)
-    if not (np.abs(x[U:]) > thr).any():
+    if not np.count_nonzero(np.abs(x[U:]) > thr):     # (count_nonzero: a third of ndarray.any's cost)
         return rk4_step(f, t, x, dt, u, plant, water)
     lam = stiffness(x, plant)
     m = int(math.ceil(dt * lam / MAX_STEP_STIFFNESS)) if math.isfinite(lam) else 1

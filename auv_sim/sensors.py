@@ -89,22 +89,26 @@ class SensorModel:
 
         Neighbours at or beyond the sensing range are not seen (``rel_ok`` False, rows zero).
         """
-        c = np.cos(x[PSI])
-        s = np.sin(x[PSI])
+        # R(psi)^T v as a complex product: conj(exp(i psi)) (v_x + i v_y).
+        back = np.exp(-1j * x[PSI])
         nu = x[4:].copy()                  # DVL: velocity over ground nu = nu_r + R^T V_c
-        nu[0] += c * water[0] + s * water[1]
-        nu[1] += c * water[1] - s * water[0]
+        cur = water[1] * 1j
+        cur += water[0]
+        cur *= back
+        nu[0] += cur.real
+        nu[1] += cur.imag
         p = x[0:3]
         dp_all = p @ self.D_all
         d_all = np.hypot(np.hypot(dp_all[0], dp_all[1]), dp_all[2])
         self.pair_distances = d_all
         H = self.H
         dp = dp_all[..., :H]
-        co = c[..., self.owner]
-        so = s[..., self.owner]
+        h = dp[1] * 1j
+        h += dp[0]
+        h *= back[..., self.owner]
         rel = np.empty(dp.shape[1:] + (3,))
-        rel[..., 0] = co * dp[0] + so * dp[1]
-        rel[..., 1] = co * dp[1] - so * dp[0]
+        rel[..., 0] = h.real
+        rel[..., 1] = h.imag
         rel[..., 2] = dp[2]
         dist = d_all[..., :H]
         ok = dist < self.sensing_range
