@@ -2,7 +2,7 @@
 
     python -m auv_sim.bringup [--config F] [--duration S] [--realtime [--rate R]] [--out DIR]
                               [--domain-id N] [--no-bag | --bag DIR] [--no-figures] [--set KEY=VALUE ...]
-                              [--restart-on-crash]
+                              [--restart-on-crash] [--one-process]
 
 It picks a free ROS domain id (or ``--domain-id``), prints it so tools can
 attach (``ROS_DOMAIN_ID=N ros2 topic list``), keeps discovery on this host,
@@ -185,7 +185,7 @@ class Fleet:
 def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, rate: float = 1.0,
                 duration: float | None = None, figures: bool = True, quiet: bool = False,
                 discovery: str = "localhost", bag_path: Path | None = None, restart_on_crash: bool = False,
-                max_restarts: int = 3) -> dict:
+                max_restarts: int = 3, one_process: bool = False) -> dict:
     """Launch, fly, collect (and record into ``bag_path``); returns the metrics (also in ``out/metrics.json``)."""
     import rclpy
     from rclpy.context import Context
@@ -230,8 +230,12 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
     wall0 = time.monotonic()
     events: list[dict] = []
     try:
-        for i in range(sc.n):
-            fleet.start(f"auv{i}", [py, "-m", "auv_formation.controller", *ros, "-r", f"__ns:=/auv{i}"])
+        if one_process:
+            fleet.start("controllers", [py, "-m", "auv_formation.fleet", "--vehicles",
+                                        *[f"auv{i}" for i in range(sc.n)], *ros])
+        else:
+            for i in range(sc.n):
+                fleet.start(f"auv{i}", [py, "-m", "auv_formation.controller", *ros, "-r", f"__ns:=/auv{i}"])
         write_json({name: p.pid for name, p in fleet.procs.items()}, out / "pids.json")
         # The controllers' outputs must reach the monitor and the recorder from their first message:
         # start the simulator (which starts the mission) only once those subscriptions are matched.
@@ -263,7 +267,7 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
             t_sim = float(monitor.sim_status.get("t", 0.0))
             while crashes and t_sim >= crashes[0][0]:
                 at, vehicle = crashes.pop(0)
-                name = f"auv{vehicle}"
+                name = f"auv{vehicle}" if not one_process else "controllers"
                 fleet.kill(name)
                 events.append({"t_s": t_sim, "event": "controller_killed", "vehicle": vehicle, "fault_at_s": at})
                 say(f"  fault: killed {name}'s controller at t = {t_sim:.1f} s")
@@ -273,7 +277,8 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
                         continue
                     restarts[name] = restarts.get(name, 0) + 1
                     fleet.start(name, fleet.commands[name])
-                    events.append({"t_s": t_sim, "event": "controller_restarted", "vehicle": int(name[3:]),
+                    events.append({"t_s": t_sim, "event": "controller_restarted",
+                                   "vehicle": int(name[3:]) if name.startswith("auv") else None,
                                    "exit_code": code, "restart": restarts[name]})
                     say(f"  {name}'s controller exited with code {code} at t = {t_sim:.1f} s; restarted "
                         f"({restarts[name]}/{max_restarts})")
@@ -311,7 +316,7 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
                         sensing_range=f.sensing_range, steady_state_error=f.steady_state_error)
     m.update(scenario=sc.name, config=sc.source, seed=sc.seed, vehicles=sc.n, control_rate_hz=sc.controller.rate_hz,
              physics_rate_hz=sc.physics_rate, mode="realtime" if realtime else "lockstep", rate=rate,
-             domain_id=domain, processes=1 + sc.n, launch_wall_time_s=time.monotonic() - wall0, graph_nodes=graph,
+             domain_id=domain, processes=2 if one_process else 1 + sc.n, launch_wall_time_s=time.monotonic() - wall0, graph_nodes=graph,
              events=events, resent_steps=int(float(sim_status.get("resent_steps", 0))),
              faults=[{"kind": f.kind, "vehicle": f.vehicle, "at_s": f.at_s} for f in sc.faults])
     if bag is not None:
@@ -382,6 +387,9 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--bag", help="bag folder to record into (default: bags/<scenario>-<date>-<time>)")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON on the last line")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
+    parser.add_argument("--one-process", action="store_true",
+                        help="all controllers in one process on one executor (python -m auv_formation.fleet), "
+                             "for large fleets; default: one process per vehicle")
     parser.add_argument("--restart-on-crash", action="store_true",
                         help="restart a controller process that dies (up to 3 times each) instead of failing")
     ns = parser.parse_args(args)
@@ -417,7 +425,7 @@ def main(args: list[str] | None = None) -> int:
             print(f"recording every topic into {bag_path}", flush=True)
         m = run_mission(sc, out, lock.domain, realtime=ns.realtime, rate=ns.rate, duration=ns.duration,
                         figures=not ns.no_figures, discovery=ns.discovery, bag_path=bag_path,
-                        restart_on_crash=ns.restart_on_crash)
+                        restart_on_crash=ns.restart_on_crash, one_process=ns.one_process)
         from auv_sim.metrics import summary
         print(summary(m))
         print(f"wrote {out / 'metrics.json'}")

@@ -162,3 +162,15 @@ def test_restart_on_crash_brings_a_killed_controller_back_and_the_mission_passes
     assert m["resent_steps"] >= 1
     assert "resynchronised" in (out / "auv2.log").read_text()
     assert m["funnel_violations"] == 0 and m["min_pair_distance_m"] > 0.4
+
+
+def test_one_process_bringup_puts_every_controller_in_one_process_and_meets_the_specification(tmp_path):
+    out = tmp_path / "one"
+    p = bringup("--out", str(out), "--duration", "30", "--one-process", "--json")
+    stdout, stderr = p.communicate(timeout=300)
+    assert p.returncode == 0, stderr[-2000:]
+    m = json.loads(stdout.strip().splitlines()[-1])
+    assert m["processes"] == 2
+    assert set(json.loads((out / "pids.json").read_text())) == {"controllers", "simulator"}
+    assert {f"/auv{i}/controller" for i in range(5)} <= set(m["graph_nodes"])
+    assert m["funnel_violations"] == 0

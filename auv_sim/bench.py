@@ -1,0 +1,200 @@
+"""Benchmark: how fast the study, the batch engine, the controller and the ROS suite run on this machine.
+
+    python -m auv_sim.bench [--json] [--no-ros] [--duration S] [--out FILE]
+
+Measures, in one run:
+
+* the study's real-time factor for 5 (the paper's square), 25 and 100 vehicles (triangular lattices,
+  ``formation: {kind: lattice}``), control and physics at 25 Hz;
+* the batch throughput (vehicle-seconds simulated per wall second) for 100 runs of 5 vehicles;
+* the controller's cost per vehicle per step, per fleet size, and the fitted exponent of the cost per
+  step against the number of edges (1 = linear);
+* a plain reference loop (a Python loop over vehicles, RK4, the same model) and every in-process
+  figure as a ratio to it;
+* unless ``--no-ros``: the lockstep ROS suite's real-time factor for 5 vehicles, one process each
+  (``python -m auv_sim.bringup``) and all controllers in one (``--one-process``), and the command latency (sensor stamp to command receipt at the
+  simulator) p50 and p99 in real-time mode.
+
+Prints a table and writes JSON (``--out``, default ``out/bench.json``; ``--json`` also prints it on the
+last line). Targets from the speed issue are printed next to each figure with the factor by which it
+is met or missed; the numbers are measurements, never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from auv_sim.cli import EXIT_OK, json_line, run_main, write_json
+from auv_sim.engine import Simulation
+from auv_sim.model import dynamics_accel, rk4_step
+from auv_sim.scenario import Scenario, load_scenario
+
+TARGETS = {"study_rtf_5": 1000.0, "study_rtf_100": 100.0, "batch_vehicle_s_per_s": 100_000.0,
+           "ros_lockstep_rtf_5": 3.0, "realtime_latency_p99_ms": 5.0}
+
+
+def scenario(n: int, duration: float) -> Scenario:
+    over: dict = {"duration_s": duration}
+    if n != 5:
+        over["fleet"] = {"vehicles": n, "formation": {"kind": "lattice", "spacing_m": 1.5}, "edges": None}
+    return load_scenario(None, over)
+
+
+def study_rtf(n: int, duration: float) -> dict:
+    sc = scenario(n, duration)
+    sim = Simulation(sc)
+    log = sim.run()
+    return {"vehicles": n, "edges": sc.formation.graph.m, "sim_s": duration, "wall_s": log.wall_time,
+            "rtf": duration / log.wall_time}
+
+
+def batch_throughput(runs: int, duration: float) -> dict:
+    sc = scenario(5, duration)
+    sim = Simulation(sc, runs=runs, plant_perturbation=0.3)
+    m = sim.run()
+    return {"runs": runs, "vehicles": 5, "sim_s": duration, "wall_s": m.wall_time,
+            "vehicle_s_per_s": runs * 5 * duration / m.wall_time}
+
+
+def controller_cost(n: int, steps: int = 400) -> dict:
+    """Wall time of the controller alone per step and per vehicle-step, on the fleet's start state."""
+    sc = scenario(n, 10.0)
+    sim = Simulation(sc)
+    sim._ref = sc.trajectory.sample(np.arange(steps + 1) * sc.control_period)[:2]
+    water = sim._water_table(np.array([0.0]))[0]
+    m, _ = sim.sensors.measure(sim.x, water)
+    ctrl = sim.controller
+    sim._k = 0
+    ctrl.step(0.0, m)
+    t0 = time.perf_counter()
+    for k in range(1, steps + 1):
+        sim._k = k
+        ctrl.step(k * sc.control_period, m)
+    per_step = (time.perf_counter() - t0) / steps
+    return {"vehicles": n, "edges": sc.formation.graph.m, "us_per_step": 1e6 * per_step,
+            "us_per_vehicle_step": 1e6 * per_step / n}
+
+
+def reference_loop(n: int = 5, steps: int = 500) -> dict:
+    """The plant advanced by a Python loop over vehicles (each its own RK4 on a (8, 1) state)."""
+    sc = scenario(n, 10.0)
+    sim = Simulation(sc)
+    from auv_sim.model import PlantArrays
+
+    plants = [PlantArrays(sc.plant, (1,)) for _ in range(n)]
+    xs = [sim.x[:, i:i + 1].copy() for i in range(n)]
+    u = [p.input_acceleration(np.zeros((4, 1))) for p in plants]
+    w = np.zeros((2, 1))
+    h = sc.control_period
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        for i in range(n):
+            xs[i] = rk4_step(dynamics_accel, 0.0, xs[i], h, u[i], plants[i], (w, w, w))
+    wall = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    x = sim.x.copy()
+    ww = np.zeros((2, n))
+    uu = sim.plant.input_acceleration(np.zeros((4, n)))
+    for _ in range(steps):
+        x = rk4_step(dynamics_accel, 0.0, x, h, uu, sim.plant, (ww, ww, ww))
+    wall_vec = time.perf_counter() - t1
+    return {"vehicles": n, "vehicle_steps_per_s": n * steps / wall, "vectorised_vehicle_steps_per_s": n * steps / wall_vec,
+            "rtf_plant_only": steps * h / wall}
+
+
+def ros_figures(duration: float) -> dict:
+    from auv_sim.bringup import acquire_domain, run_mission
+
+    out: dict = {}
+    sc = scenario(5, duration)
+    for mode in ("lockstep", "lockstep_one_process", "realtime"):
+        lock = acquire_domain()
+        try:
+            with tempfile.TemporaryDirectory() as tmp:
+                m = run_mission(sc, Path(tmp), lock.domain, realtime=mode == "realtime", duration=duration,
+                                figures=False, quiet=True, one_process=mode == "lockstep_one_process")
+        finally:
+            lock.release()
+        out[mode] = {"rtf": m.get("realtime_factor"), "sim_rtf": m.get("sim_realtime_factor"),
+                     "latency_p50_ms": m.get("command_latency_p50_ms"), "latency_p99_ms": m.get("command_latency_p99_ms"),
+                     "spec_passed": m["spec"]["passed"]}
+    return out
+
+
+def _vs(value: float | None, target: float, lower_is_better: bool = False) -> str:
+    if value is None or not math.isfinite(value):
+        return "n/a"
+    ratio = (target / value) if lower_is_better else (value / target)
+    return f"target {target:g}: {'met' if ratio >= 1 else 'missed'} ({ratio:.2f}x)"
+
+
+def main(args: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m auv_sim.bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--json", action="store_true", help="print the results as JSON on the last line")
+    parser.add_argument("--no-ros", action="store_true", help="skip the ROS suite (in-process figures only)")
+    parser.add_argument("--duration", type=float, default=30.0, help="simulated seconds per timed run (default 30)")
+    parser.add_argument("--out", default="out/bench.json")
+    ns = parser.parse_args(args)
+
+    def body() -> int:
+        r: dict = {"machine_note": "wall-clock figures of this machine; rerun to compare"}
+        say = print
+        say("measuring the plain reference loop ...", file=sys.stderr)
+        r["reference"] = reference_loop()
+        ref_vps = r["reference"]["vehicle_steps_per_s"]
+        r["study"] = []
+        for n in (5, 25, 100):
+            say(f"study, {n} vehicles ...", file=sys.stderr)
+            r["study"].append(study_rtf(n, ns.duration))
+        say("batch, 100 runs x 5 vehicles ...", file=sys.stderr)
+        r["batch"] = batch_throughput(100, ns.duration)
+        r["controller"] = [controller_cost(n) for n in (5, 25, 100)]
+        edges = np.array([c["edges"] for c in r["controller"]], dtype=float)
+        cost = np.array([c["us_per_step"] for c in r["controller"]])
+        r["controller_cost_exponent_vs_edges"] = float(np.polyfit(np.log(edges), np.log(cost), 1)[0])
+        if not ns.no_ros:
+            say("ROS suite: lockstep and real time, 5 vehicles, one process each ...", file=sys.stderr)
+            r["ros"] = ros_figures(ns.duration)
+
+        lines = ["figure                                           value          vs reference   vs target"]
+        h = 1.0 / 25.0
+        for s in r["study"]:
+            vps = s["rtf"] * s["vehicles"] / h
+            key = {5: "study_rtf_5", 100: "study_rtf_100"}.get(s["vehicles"])
+            lines.append(f"study RTF, {s['vehicles']:3d} vehicles ({s['edges']:3d} edges)       {s['rtf']:10.1f}x   "
+                         f"{vps / ref_vps:8.1f}x   " + (_vs(s["rtf"], TARGETS[key]) if key else ""))
+        b = r["batch"]
+        lines.append(f"batch, 100 runs x 5 vehicles [vehicle-s/s]      {b['vehicle_s_per_s']:10.0f}    "
+                     f"{b['vehicle_s_per_s'] / h / ref_vps:8.1f}x   " + _vs(b["vehicle_s_per_s"], TARGETS["batch_vehicle_s_per_s"]))
+        for c in r["controller"]:
+            lines.append(f"controller, {c['vehicles']:3d} vehicles [us/vehicle-step]     {c['us_per_vehicle_step']:10.2f}")
+        lines.append(f"controller cost per step vs edges: exponent     {r['controller_cost_exponent_vs_edges']:10.2f}"
+                     "                  target 1 (linear) or less")
+        lines.append(f"reference loop (Python over vehicles, RK4)      {ref_vps:10.0f} vehicle-steps/s (plant only)")
+        if "ros" in r:
+            lk, rt = r["ros"]["lockstep"], r["ros"]["realtime"]
+            lines.append(f"ROS lockstep RTF, 5 vehicles, 6 processes       {lk['rtf']:10.2f}x                 "
+                         + _vs(lk["rtf"], TARGETS["ros_lockstep_rtf_5"]))
+            op = r["ros"]["lockstep_one_process"]
+            lines.append(f"ROS lockstep RTF, 5 vehicles, 2 processes       {op['rtf']:10.2f}x   (bringup --one-process)")
+            lines.append(f"ROS real time: command latency p50 / p99 [ms]   {rt['latency_p50_ms']:6.2f} / {rt['latency_p99_ms']:6.2f}       "
+                         + _vs(rt["latency_p99_ms"], TARGETS["realtime_latency_p99_ms"], lower_is_better=True))
+        print("\n".join(lines))
+        write_json(r, ns.out)
+        print(f"wrote {ns.out}")
+        if ns.json:
+            print(json_line(r))
+        return EXIT_OK
+
+    return run_main(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
