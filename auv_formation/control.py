@@ -693,7 +693,9 @@ class FormationController:
         if gains.k_Vi > 0.0:
             # Velocity PI: the integral learns the drag; frozen on saturated axes (anti-windup) and
             # while the velocity is not measured.
-            active = np.abs(tau[..., :d]) < self._limits[:d]
+            # Conditional integration: only while the error is within the steady-state width, so a large
+            # start-up transient does not wind the integral up (it overshoots otherwise).
+            active = (np.abs(tau[..., :d]) < self._limits[:d]) & (np.abs(v_err) < self._rho_v_inf)
             if health is not None:
                 active = active & (health.dvl_ok & health.imu_ok)[..., None]
             vi = self.velocity_force_integral - (gains.k_Vi * dt) * v_err * active

@@ -16,6 +16,8 @@ controller node does with its messages.
 
 from __future__ import annotations
 
+import dataclasses
+
 import time
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -128,7 +130,13 @@ class Simulation:
             start = np.stack([sc.initial_state(np.random.default_rng(s)) for s in seeds], axis=1) if x0 is None else x0
             params = sc.plant
         if plant_perturbation:
-            params = sc.plant.perturbed(np.random.default_rng(seeds[0] + 2), plant_perturbation, B + (n,))
+            # Each run's plant from its own seed, so any run of a batch can be flown again alone.
+            drawn = [sc.plant.perturbed(np.random.default_rng(s + 2), plant_perturbation, (n,)) for s in seeds]
+            if runs is None:
+                params = drawn[0]
+            else:
+                params = LBV150Params(**{f.name: np.stack([getattr(d, f.name) for d in drawn])
+                                         for f in dataclasses.fields(LBV150Params)})
         self.plant = PlantArrays(params, B + (n,))
         water0 = self._water_table(np.array([0.0]))[0]
         self.x = start.copy()

@@ -33,7 +33,7 @@ controller:
     sensing_range_m: 4.0
     steady_state_error_m: 0.1
     decay_rate_per_s: 0.2
-  gains: {k_E: 0.012, k_P: 2.0, k_V: 8.0, k_Vi: 12.0, k_I: 7.0, k_F: 0.8}   # README, "Robustness"
+  gains: {k_E: 0.012, k_P: 0.7, k_V: 8.0, k_Vi: 12.0, k_I: 6.0, k_F: 0.8}   # README, "Robustness"
   measurements: {filter: true}   # neighbour velocities (for k_F) and latency compensation; DVL propagated by the IMU
   velocity_funnel: {rho_inf_mps: [0.4, 0.4, 0.4], decay_rate_per_s: 0.5, initial_margin: 2.0, initial_min_mps: 0.6}
   yaw: {k_psi: 1.0, k_r: 0.6, blend_speed_mps: 0.1}
