@@ -16,6 +16,8 @@ from builtin_interfaces.msg import Time
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from auv_formation.estimation import GRAVITY
+
 WORLD_FRAME = "map_ned"
 
 #: Sensor streams (simulator -> controller). Reliable so a lockstep run loses nothing; a
@@ -47,8 +49,6 @@ def quiet_publisher() -> PublisherEventCallbacks:
 
 WATER_DENSITY = 1025.0
 """Sea water density [kg/m^3] for pressure <-> depth."""
-GRAVITY = 9.80665
-"""[m/s^2]."""
 ATMOSPHERE = 101325.0
 """Surface pressure [Pa]."""
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from auv_formation.control import Measurements
 from auv_formation.errors import ConfigError
+from auv_formation.estimation import GRAVITY
 from auv_sim.model import PSI, ground_velocity
 
 
@@ -316,10 +317,6 @@ class SensorSuite:
                     p = p + rng.normal(0.0, st.noise, p.shape)
                 out[name] = Delivery(mask, p + self._bias[name], s)
         return out, dist
-
-
-GRAVITY = 9.81
-"""[m/s^2]; an accelerometer at rest reads -GRAVITY on its (down-pointing) z axis."""
 
 
 def specific_force(x: np.ndarray, nu_r_dot: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from auv_formation.control import ConditionerSpec, rotate, phasor
-from auv_formation.estimation import MeasurementConditioner
+from auv_formation.estimation import GRAVITY, MeasurementConditioner
 
 ONE = np.array([True])
 
@@ -95,7 +95,7 @@ def test_a_late_slow_dvl_is_propagated_to_now_with_the_accelerometer():
     # The IMU (with its accelerometer) arrives every 0.04 s; the DVL only at 5 Hz and 0.1 s late.
     c = _conditioner()
     psi, a = math.radians(30.0), 0.5
-    force = np.array([[a, 0.0, -9.81]])                        # specific force: gravity on the down axis
+    force = np.array([[a, 0.0, -GRAVITY]])                     # specific force: gravity on the down axis
     dvl_t = -1.0
     for k in range(0, 26):
         t = 0.04 * k
