@@ -74,3 +74,25 @@ def parse_sets(items: list[str] | None) -> dict:
                 raise ConfigError(f"--set {item!r}: {part!r} is set twice, once as a value")
         node[parts[-1]] = value
     return out
+
+
+def finish_report(m: dict, rec, out: Path, title: str, figures: bool = True, as_json: bool = False,
+                  timed: bool = False) -> int:
+    """The end of every run command (study, report): ``metrics.json`` and the figures into ``out``, the
+    summary on stdout (and the metrics as JSON on the last line), exit 0 when the specification holds."""
+    import time
+
+    from auv_sim.metrics import summary
+
+    write_json(m, out / "metrics.json")
+    if figures:
+        t0 = time.perf_counter()
+        from auv_sim.figures import write_figures
+        write_figures(rec, out, title=title)
+        if timed:
+            print(f"figures written in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    print(summary(m))
+    print(f"wrote {out / 'metrics.json'}" + ("" if not figures else " and figures"))
+    if as_json:
+        print(json_line(m))
+    return EXIT_OK if m["spec"]["passed"] else EXIT_SPEC_FAILED

@@ -20,8 +20,8 @@ import yaml
 
 from auv_formation.errors import BagError
 from auv_sim.bagio import deserialize, messages, open_bag
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, run_main, write_json
-from auv_sim.metrics import compute_metrics, summary
+from auv_sim.cli import finish_report, run_main
+from auv_sim.metrics import compute_metrics
 from auv_sim.monitor import RecordBuilder, odometry_fields, status_values, vehicle_of
 
 GT_TYPE = "nav_msgs/msg/Odometry"
@@ -87,15 +87,8 @@ def main(args: list[str] | None = None) -> int:
     def body() -> int:
         m, rec = report(ns.bag, ns.settle_time)
         out = Path(ns.out) if ns.out else Path("out") / f"{Path(ns.bag).name}-report"
-        write_json(m, out / "metrics.json")
-        if not ns.no_figures:
-            from auv_sim.figures import write_figures
-            write_figures(rec, out, title=f"{Path(ns.bag).name}: paths and formation snapshots")
-        print(summary(m))
-        print(f"wrote {out / 'metrics.json'}" + ("" if ns.no_figures else " and figures"))
-        if ns.json:
-            print(json_line(m))
-        return EXIT_OK if m["spec"]["passed"] else EXIT_SPEC_FAILED
+        return finish_report(m, rec, out, f"{Path(ns.bag).name}: paths and formation snapshots",
+                             figures=not ns.no_figures, as_json=ns.json)
 
     return run_main(body)
 

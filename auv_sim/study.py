@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_main, write_json
+from auv_sim.cli import finish_report, parse_sets, run_main
 from auv_sim.engine import Simulation
-from auv_sim.metrics import compute_metrics, summary
+from auv_sim.metrics import compute_metrics
 from auv_sim.scenario import Scenario, load_scenario
 
 
@@ -52,17 +51,8 @@ def main(args: list[str] | None = None) -> int:
         print(f"study {sc.name}: {sc.n} vehicles, {sc.duration:g} s at {sc.controller.rate_hz:g} Hz "
               f"(physics {sc.physics_rate:g} Hz), config {sc.source}", file=sys.stderr)
         m, rec = run_study(sc)
-        write_json(m, out / "metrics.json")
-        if not ns.no_figures:
-            t0 = time.perf_counter()
-            from auv_sim.figures import write_figures
-            write_figures(rec, out, title=f"{sc.name}: paths and formation snapshots")
-            print(f"figures written in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-        print(summary(m))
-        print(f"wrote {out / 'metrics.json'}" + ("" if ns.no_figures else " and figures"))
-        if ns.json:
-            print(json_line(m))
-        return EXIT_OK if m["spec"]["passed"] else EXIT_SPEC_FAILED
+        return finish_report(m, rec, out, f"{sc.name}: paths and formation snapshots", figures=not ns.no_figures,
+                             as_json=ns.json, timed=True)
 
     return run_main(body)
 
