@@ -176,9 +176,13 @@ class SimulatorNode(Node):
         out += [tp.dvl, tp.imu, tp.pressure, tp.proximity] + ([tp.usbl] if i == self.sc.leader else [])
         return out
 
-    def _publish(self, pub, msg) -> None:
+    def _publish(self, pub, msg, sent: list | None = None) -> None:
+        """Publish and count; with ``sent``, also remember it (a vehicle's sensor messages of this step,
+        which :meth:`resend` sends again)."""
         pub.publish(msg)
         self.published[pub.topic_name] = self.published.get(pub.topic_name, 0) + 1
+        if sent is not None:
+            sent.append((pub, msg))
 
     @property
     def t_ns(self) -> int:
@@ -270,8 +274,7 @@ class SimulatorNode(Node):
                 msg.header.stamp = when[h]
                 pt = msg.point
                 pt.x, pt.y, pt.z = value[h]
-                self._publish(pub, msg)
-                sent[self.owner[h]].append((pub, msg))
+                self._publish(pub, msg, sent[self.owner[h]])
         nu_true = ground_velocity(self.x, water).T.tolist()
         x = self.x.T.tolist()
         dvl_m, dvl_v, dvl_t = streams["dvl"]
@@ -287,8 +290,7 @@ class SimulatorNode(Node):
                 dvl.header.stamp = dvl_t[i]
                 lin = dvl.twist.twist.linear
                 lin.x, lin.y, lin.z = dvl_v[i]
-                self._publish(p["dvl"], dvl)
-                sent[i].append((p["dvl"], dvl))
+                self._publish(p["dvl"], dvl, sent[i])
             if imu_m[i]:
                 imu = msgs["imu"]
                 imu.header.stamp = imu_t[i]
@@ -297,25 +299,21 @@ class SimulatorNode(Node):
                 imu.angular_velocity.z = imu_v[i][1]
                 acc = imu.linear_acceleration                 # specific force [m/s^2, FRD]: -9.81 on z at rest
                 acc.x, acc.y, acc.z = imu_v[i][2:5]
-                self._publish(p["imu"], imu)
-                sent[i].append((p["imu"], imu))
+                self._publish(p["imu"], imu, sent[i])
             if dep_m[i]:
                 pr = msgs["pressure"]
                 pr.header.stamp = dep_t[i]
                 pr.fluid_pressure = depth_to_pressure(dep_v[i])
-                self._publish(p["pressure"], pr)
-                sent[i].append((p["pressure"], pr))
+                self._publish(p["pressure"], pr, sent[i])
             prox = msgs["proximity"]
             prox.header.stamp = stamp
             prox.poses = [_pose(c) for c in contacts[i]]
-            self._publish(p["proximity"], prox)
-            sent[i].append((p["proximity"], prox))
+            self._publish(p["proximity"], prox, sent[i])
             if "usbl" in p and usb_m[i]:
                 u = msgs["usbl"]
                 u.header.stamp = usb_t[i]
                 u.point.x, u.point.y, u.point.z = usb_v[i]
-                self._publish(p["usbl"], u)
-                sent[i].append((p["usbl"], u))
+                self._publish(p["usbl"], u, sent[i])
             gt = msgs["gt"]
             gt.header.stamp = stamp
             pos = gt.pose.pose.position
