@@ -100,6 +100,16 @@ class BatchMetrics:
     wall_time: float = 0.0
     extra: dict = field(default_factory=dict)
 
+    def passed(self, funnel, after_transient: bool = False) -> np.ndarray:
+        """Per run, the paper's specification against ground truth (as in ``metrics.json``'s ``spec``):
+        no funnel violation (with ``after_transient``: none after the settle time), max |e| after settling
+        below rho_inf, every pair above the safety distance, every edge below the sensing range, finite
+        forces. ``funnel`` is the controller's :class:`~auv_formation.control.FunnelSpec`."""
+        violations = self.funnel_violations_after_settle if after_transient else self.funnel_violations
+        return ((violations == 0) & (self.max_abs_edge_error_after_settle_m < funnel.steady_state_error)
+                & (self.min_pair_distance_m > funnel.safety_distance)
+                & (self.max_edge_distance_m < funnel.sensing_range) & np.isfinite(self.max_thrust_n))
+
 
 class Simulation:
     """A fleet, or ``runs`` independent fleets, under decentralized control.

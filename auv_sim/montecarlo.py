@@ -87,10 +87,7 @@ def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> t
         draws.append(k)
     sim = Simulation(sc, x0=np.stack(starts, axis=1), runs=runs, seeds=seeds, plant_perturbation=perturbation)
     m = sim.run()
-    f = sc.controller.funnel
-    passed = ((m.funnel_violations_after_settle == 0) & (m.max_abs_edge_error_after_settle_m < f.steady_state_error)
-              & (m.min_pair_distance_m > f.safety_distance) & (m.max_edge_distance_m < f.sensing_range)
-              & np.isfinite(m.max_thrust_n))
+    passed = m.passed(sc.controller.funnel, after_transient=True)
     table = {
         "run": np.arange(runs), "seed": np.array(seeds), "passed": passed,
         "funnel_violations": m.funnel_violations, "funnel_violations_after_settle": m.funnel_violations_after_settle,
