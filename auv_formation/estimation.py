@@ -137,11 +137,13 @@ class MeasurementConditioner:
         self.rejected["future"] += int(future.sum())
         return ok & ~old & ~future
 
-    def _heading_at(self, stamp: np.ndarray) -> np.ndarray:
-        """Own heading extrapolated with the gyro to ``stamp`` (..., H) for each half-edge's owner."""
-        psi = self.heading[..., self.owner]
-        dt = np.where(np.isfinite(self.t_imu[..., self.owner]), stamp - self.t_imu[..., self.owner], 0.0)
-        return psi + self.nu[..., self.owner, 3] * np.clip(dt, -1.0, 1.0)
+    def _heading_at(self, stamp: np.ndarray, per_half_edge: bool = True) -> np.ndarray:
+        """Own heading extrapolated with the gyro to ``stamp``: (..., H) for each half-edge's owner, or
+        (..., n) per vehicle with ``per_half_edge=False``."""
+        rows = self.owner if per_half_edge else slice(None)
+        t_imu = self.t_imu[..., rows]
+        dt = np.where(np.isfinite(t_imu), stamp - t_imu, 0.0)
+        return self.heading[..., rows] + self.nu[..., rows, 3] * np.clip(dt, -1.0, 1.0)
 
     def _own_velocity(self, heading: np.ndarray | None = None) -> np.ndarray:
         """Own velocity over ground (..., n, 3) [m/s, compass axes] from the held DVL and heading."""
@@ -192,8 +194,7 @@ class MeasurementConditioner:
             self.nu[..., :3] = np.where(ok[..., None], velocity, self.nu[..., :3])
             self.t_dvl = np.where(ok, stamp, self.t_dvl)
             if self.spec.dvl_imu:
-                age = np.where(np.isfinite(self.t_imu), stamp - self.t_imu, 0.0)
-                psi = self.heading + self.nu[..., 3] * np.clip(age, -1.0, 1.0)     # heading at the DVL stamp
+                psi = self._heading_at(stamp, per_half_edge=False)                # heading at the DVL stamp
                 v = rotate(np.ascontiguousarray(velocity), phasor(psi))
                 self.v_dvl = np.where(ok[..., None], v, self.v_dvl)
 
@@ -301,10 +302,10 @@ class MeasurementConditioner:
             position = position + world * np.clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)[..., None]
         nbr_v = np.where(nb_ok[..., None], self.w_est, 0.0) if s.filter else None
         nu = self.nu.copy()
-        if s.dvl_imu and self._have_acc:
+        late = t - self.t_dvl > 1e-9                         # a DVL sample of this very instant is used as is
+        if s.dvl_imu and self._have_acc and np.count_nonzero(late):
             body, covered = self._propagated_velocity(t, heading)
-            covered &= t - self.t_dvl > 1e-9                 # a DVL sample of this very instant is used as is
-            nu[..., :3] = np.where(covered[..., None], body, nu[..., :3])
+            nu[..., :3] = np.where((covered & late)[..., None], body, nu[..., :3])
         m = Measurements(rel=rel, nu=nu, depth=self.depth.copy(), heading=heading, position=position,
                          rel_ok=nb_ok, nbr_velocity=nbr_v)
         self.health = Health(neighbour_ok=nb_ok, dvl_ok=age_dvl <= s.dvl_timeout_s, imu_ok=imu_ok,
