@@ -165,7 +165,7 @@ def summary(m: dict) -> str:
         lines.append(f"velocity funnel violations   {m['velocity_funnel_violations']}")
     if "realtime_factor" in m:
         lines.append(f"sim / wall time              {m['sim_time_s']:.1f} s / {m['wall_time_s']:.2f} s "
-                     f"= {m['realtime_factor']:.0f}x real time")
+                     f"= {m['realtime_factor']:.{0 if m['realtime_factor'] >= 10 else 2}f}x real time")
     lines += breach_lines(m)
     for name, ok in spec["checks"].items():
         lines.append(f"  [{'pass' if ok else 'FAIL'}] {name}")
