@@ -212,6 +212,16 @@ class FunnelSpec:
     """An edge measured outside its funnel for this long is dropped from the law (0: never). A neighbour
     whose thrusters died drifts away; without this its neighbours would chase it, and a vehicle cannot
     tell a dead neighbour from a slow one. The status names every edge given up, and when."""
+    recovery_speed: float = 0.1
+    """A given-up edge still pulls towards its desired distance, at ``recovery_speed * e / rho_inf`` capped
+    at ``recovery_speed`` [m/s], and rejoins the law once measured back within half its funnel. A live
+    neighbour that a noisy transient pushed out of its funnel (the graph is minimally rigid: without the
+    edge the framework flexes freely) is brought back; a drifting wreck drags its neighbours at most this
+    fast. 0: a given-up edge is dropped for good."""
+
+    def __post_init__(self) -> None:
+        _finite("funnel.give_up_after_s", self.give_up_after_s, nonneg=True)
+        _finite("funnel.recovery_speed_mps", self.recovery_speed, nonneg=True)
 
     def for_distances(self, d_star: np.ndarray) -> DistanceFunnel:
         return DistanceFunnel(np.asarray(d_star, dtype=float), self.safety_distance, self.sensing_range,
@@ -583,6 +593,10 @@ class FormationController:
         self.velocity_integral = np.zeros(shape + (self._dims,))
         """Followers' learned drift velocity (k_I) [m/s, compass axes: north, east (, down)]."""
         self._saturated = np.zeros(shape, dtype=bool)
+        self._following = np.zeros(shape, dtype=bool)
+        """Vehicles whose last velocity error was within the steady-state velocity width on every axis: the
+        vehicle follows its command, so the k_I integrator may learn from it (else a start-up transient, in
+        which the vehicle lags its command, winds it up and the formation overshoots)."""
         self.velocity_force_integral = np.zeros(shape + (self._dims,))
         """Velocity-loop integral force (k_Vi) [N, body axes]."""
         H = self.batch_shape + (len(self.owner),)
@@ -607,6 +621,25 @@ class FormationController:
         decay = np.exp(-rate * np.maximum(np.asarray(t, dtype=float) - self.t_v0, 0.0))
         return self._rho_v_span * decay.reshape(decay.shape + (1,) * self._rho_v_span.ndim) + self._rho_v_inf
 
+    def _recover(self, v_d: np.ndarray, m: Measurements, e: np.ndarray, rho_lo: np.ndarray,
+                 rho_hi: np.ndarray) -> None:
+        """Given-up half-edges: the bounded pull of ``funnel.recovery_speed`` added to ``v_d`` (in place),
+        and the ones measured back within half their funnel rejoin the law."""
+        f = self.spec.funnel
+        if f.recovery_speed <= 0.0:
+            return
+        measured = self.given_up if m.rel_ok is None else self.given_up & m.rel_ok
+        rel = m.rel[..., :self._dims]
+        pull = np.clip(e * (f.recovery_speed / f.steady_state_error), -f.recovery_speed, f.recovery_speed)
+        pull *= measured
+        pull /= np.fmax(_norm(rel), 1e-9)
+        v_d += self.S @ (rel * pull[..., None])
+        back = measured & (e > -0.5 * rho_lo) & (e < 0.5 * rho_hi)
+        if np.count_nonzero(back):
+            self.given_up &= ~back
+            self.outside_time[back] = 0.0
+            self._any_given_up = bool(self.given_up.any())
+
     def step(self, t: float, m: Measurements, health=None) -> tuple[np.ndarray, Status]:
         """Body forces and yaw torque (..., n, 4) [N, N m] for mission time ``t`` [s], and the status.
 
@@ -625,6 +658,8 @@ class FormationController:
         if give_up > 0.0 and self._any_given_up:
             rel_ok = ~self.given_up if rel_ok is None else rel_ok & ~self.given_up
         v_d, e = formation_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
+        if self._any_given_up:
+            self._recover(v_d, m, e, rho_lo, rho_hi)
         if give_up > 0.0 and (self._any_outside or np.count_nonzero(np.abs(e) >= self._narrowest(t))):
             outside = (e <= -rho_lo) | (e >= rho_hi)
             if m.rel_ok is not None:
@@ -644,7 +679,7 @@ class FormationController:
             # Kept in compass axes so it does not turn with the vehicle when it yaws; frozen while the
             # last command saturated (anti-windup) or the velocity is not measured.
             integ = rotate(v_d, heading)
-            active = self._followers & ~self._saturated[..., None]
+            active = self._followers & (~self._saturated & self._following)[..., None]
             if health is not None:
                 active = active & (health.dvl_ok & health.imu_ok)[..., None]
             integ *= (gains.k_I * dt) * active
@@ -690,12 +725,15 @@ class FormationController:
         rho_v = self.velocity_funnel(t)
         tau = np.empty(nu.shape)
         tau[..., :d] = velocity_force(v_err, rho_v, gains.k_V)
+        tracking = np.abs(v_err) < self._rho_v_inf
+        if gains.k_I > 0.0:
+            self._following = tracking.all(axis=-1)
         if gains.k_Vi > 0.0:
             # Velocity PI: the integral learns the drag; frozen on saturated axes (anti-windup) and
             # while the velocity is not measured.
             # Conditional integration: only while the error is within the steady-state width, so a large
             # start-up transient does not wind the integral up (it overshoots otherwise).
-            active = (np.abs(tau[..., :d]) < self._limits[:d]) & (np.abs(v_err) < self._rho_v_inf)
+            active = (np.abs(tau[..., :d]) < self._limits[:d]) & tracking
             if health is not None:
                 active = active & (health.dvl_ok & health.imu_ok)[..., None]
             vi = self.velocity_force_integral - (gains.k_Vi * dt) * v_err * active

@@ -33,6 +33,7 @@ def controller_from_section(s: Section) -> ControllerSpec:
         steady_state_error=f.number("steady_state_error_m", 0.1, unit="m"),
         decay_rate=f.number("decay_rate_per_s", 0.2, unit="1/s"),
         give_up_after_s=f.number("give_up_after_s", FunnelSpec.give_up_after_s, unit="s", low=0),
+        recovery_speed=f.number("recovery_speed_mps", FunnelSpec.recovery_speed, unit="m/s", low=0),
     )
     f.close()
     g = s.section("gains")

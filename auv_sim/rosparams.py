@@ -33,7 +33,7 @@ def controller_section(sc: Scenario) -> dict:
         "dims": c.dims, "rate_hz": float(c.rate_hz),
         "funnel.safety_distance_m": c.funnel.safety_distance, "funnel.sensing_range_m": c.funnel.sensing_range,
         "funnel.steady_state_error_m": c.funnel.steady_state_error, "funnel.decay_rate_per_s": c.funnel.decay_rate,
-        "funnel.give_up_after_s": c.funnel.give_up_after_s,
+        "funnel.give_up_after_s": c.funnel.give_up_after_s, "funnel.recovery_speed_mps": c.funnel.recovery_speed,
         "gains.k_E": c.gains.k_E, "gains.k_P": c.gains.k_P, "gains.k_V": c.gains.k_V, "gains.k_I": c.gains.k_I, "gains.k_F": c.gains.k_F, "gains.k_Vi": c.gains.k_Vi,
         "velocity_funnel.rho_inf_mps": list(c.velocity_funnel.rho_inf),
         "velocity_funnel.decay_rate_per_s": c.velocity_funnel.decay_rate,

@@ -177,3 +177,62 @@ def test_one_vehicle_controller_matches_its_row_of_the_fleet_controller():
                               position=m.position[i:i + 1])
             tau_i, _ = single.step(t, mi)
             np.testing.assert_allclose(tau_i[0], tau_f[i], atol=1e-12)
+
+
+def _stretched(f, psi, edge, by):
+    """Measurements of the desired framework, except that both ends measure edge ``edge`` ``by`` too long."""
+    m = fleet_measurements(f, f.q.astype(float), psi)
+    _, _, row = f.graph.half_edges()
+    h = row == edge
+    r = m.rel[h, :2]
+    m.rel[h, :2] = r * (1.0 + by / np.linalg.norm(r, axis=1, keepdims=True))
+    return m
+
+
+def test_an_edge_outside_its_funnel_is_given_up_then_pulled_back_and_readmitted():
+    from auv_formation.control import FunnelSpec
+
+    gains = Gains(k_I=0.0, k_F=0.0)
+    f, owner, other, row, ctrl = make_controller(funnel=FunnelSpec(give_up_after_s=1.0, recovery_speed=0.1),
+                                                 gains=gains)
+    free = make_controller(funnel=FunnelSpec(give_up_after_s=1.0, recovery_speed=0.0), gains=gains)[-1]
+    psi = np.zeros(5)
+    edge = 5                                            # (2, 3), a side: d* = 1, upper width at t = 40: ~0.1 m
+    halves = np.flatnonzero(row == edge)
+    far = _stretched(f, psi, edge, 0.4)
+    t = 40.0
+    for _ in range(30):                                 # 1.2 s outside
+        _, st = ctrl.step(t, far)
+        _, st_free = free.step(t, far)
+        t += 0.04
+    assert ctrl.given_up[halves].all() and ctrl.given_up.sum() == 2
+    assert not st.edge_inside[halves].any()             # reported, not hidden
+    # Given up, the edge still pulls its two ends towards d*, at the capped recovery speed.
+    i, j = f.graph.edges[edge]
+    pull = st.v_d - st_free.v_d                         # body frames = compass axes here (psi = 0)
+    np.testing.assert_allclose(np.linalg.norm(pull[[i, j]], axis=1), 0.1, rtol=1e-9)
+    assert pull[i] @ (f.q[j] - f.q[i]) > 0 > pull[j] @ (f.q[j] - f.q[i])     # towards each other
+    np.testing.assert_allclose(np.delete(pull, [i, j], axis=0), 0.0, atol=1e-15)
+    # Back within half its funnel: readmitted to the law. Without a pull it stays out for good.
+    near = _stretched(f, psi, edge, 0.02)
+    ctrl.step(t, near)
+    free.step(t, near)
+    assert not ctrl.given_up.any()
+    assert free.given_up[halves].all()
+
+
+def test_drift_integrator_does_not_learn_while_the_vehicle_lags_its_command():
+    # k_I integrates the formation velocity only while the velocity loop follows it; a vehicle far from
+    # its command velocity (a start-up transient) would otherwise wind it up and overshoot.
+    f, owner, other, row, ctrl = make_controller(gains=Gains(k_I=2.0))
+    _, p, psi = framework(seed=8, noise=0.15)
+    m = fleet_measurements(f, p, psi)
+    m.nu[:, 0] = 0.9                                    # every vehicle moving fast, away from its command
+    for k in range(10):
+        _, st = ctrl.step(0.04 * k, m)
+    assert np.abs(st.v_err).max() > ctrl._rho_v_inf.max()
+    assert not ctrl.velocity_integral[1:].any()
+    m.nu[:, :2] = st.v_d                                # now following its command exactly
+    ctrl.step(0.4, m)
+    ctrl.step(0.44, m)
+    assert np.abs(ctrl.velocity_integral[1:]).max() > 0
