@@ -163,6 +163,7 @@ class Simulation:
         self.ideal = sc.sensors.ideal and not sc.controller.measurements.filter
         if not self.ideal:
             self.suite = SensorSuite(sc.sensors, self.sensors, n, sc.control_period,
+                                     [np.random.default_rng(s + 3) for s in seeds] if B else
                                      np.random.default_rng(seeds[0] + 3), batch_shape=B)
             self.conditioner = MeasurementConditioner(sc.controller.measurements, n, self.owner, batch_shape=B)
         self.limits = sc.thrusters.limits().reshape((4,) + (1,) * (len(B) + 1)) * np.ones((4,) + B + (n,))

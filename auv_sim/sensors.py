@@ -175,24 +175,75 @@ class Delivery:
     stamp: np.ndarray
 
 
+class RunDraws:
+    """Random numbers for a batch of runs in which run r's numbers come from its own generator only.
+
+    Each call site (``key``) draws the same shape every step, so its numbers are taken from a block of
+    ``CHUNK`` steps drawn per run at once: a run's noise is then the same whether it is flown alone or as
+    row r of a batch of any size, at a handful of generator calls per block instead of one per run and step.
+    ``rngs``: one generator per run (a batch, ``batch_shape == (R,)``) or one (``batch_shape == ()``).
+    """
+
+    CHUNK = 128
+
+    def __init__(self, rngs, batch_shape: tuple[int, ...] = ()) -> None:
+        self.B = tuple(batch_shape)
+        if len(self.B) > 1:
+            raise ValueError("RunDraws: at most one batch axis")
+        self.rngs = list(rngs) if isinstance(rngs, (list, tuple)) else [rngs]
+        if len(self.rngs) != (self.B[0] if self.B else 1):
+            raise ValueError(f"RunDraws: {len(self.rngs)} generators for batch shape {self.B}")
+        self._blocks: dict[str, list] = {}
+
+    def _per_run(self, draw, shape: tuple[int, ...]) -> np.ndarray:
+        """``draw(generator, shape_without_batch)`` for every run, stacked on the batch axis."""
+        rest = shape[len(self.B):]
+        if not self.B:
+            return draw(self.rngs[0], rest)
+        return np.stack([draw(g, rest) for g in self.rngs])
+
+    def once(self, draw, shape: tuple[int, ...]) -> np.ndarray:
+        """A one-off draw (e.g. biases, phases): ``draw(generator, shape)`` per run."""
+        return self._per_run(draw, shape)
+
+    def _take(self, key: str, draw, shape: tuple[int, ...]) -> np.ndarray:
+        block = self._blocks.get(key)
+        if block is None or block[1] == self.CHUNK:
+            rest = shape[len(self.B):]
+            values = self._per_run(lambda g, r: draw(g, (self.CHUNK,) + r), self.B + rest)
+            block = self._blocks[key] = [np.moveaxis(values, len(self.B), 0) if self.B else values, 0]
+        k = block[1]
+        block[1] = k + 1
+        return block[0][k]
+
+    def normal(self, key: str, scale: float, shape: tuple[int, ...]) -> np.ndarray:
+        """N(0, scale^2) of ``shape`` (batch axis first) for call site ``key``."""
+        return self._take(key, lambda g, s: g.standard_normal(s), shape) * scale
+
+    def uniform(self, key: str, shape: tuple[int, ...]) -> np.ndarray:
+        """U[0, 1) of ``shape`` for call site ``key``."""
+        return self._take(key, lambda g, s: g.random(s), shape)
+
+
 class SensorSuite:
     """Sensors with noise, bias, latency, rate and dropout, sampled from the true state at each control step.
 
-    Deterministic for a seed. Latency is served by linear interpolation
-    between the stored states of the last control steps.
+    Deterministic for a seed; in a batch, run r's sensors draw from ``rng[r]`` only (:class:`RunDraws`),
+    so a run of a Monte Carlo batch flown alone sees the same noise. Latency is served by linear
+    interpolation between the stored states of the last control steps.
     """
 
     HISTORY = 32
 
-    def __init__(self, spec: SensorsSpec, model: SensorModel, n: int, dt: float, rng: np.random.Generator,
-                 batch_shape: tuple[int, ...] = ()) -> None:
+    def __init__(self, spec: SensorsSpec, model: SensorModel, n: int, dt: float,
+                 rng: np.random.Generator | list[np.random.Generator], batch_shape: tuple[int, ...] = ()) -> None:
         self.spec = spec
         self.model = model
         self.n = n
         self.H = len(model.owner)
         self.dt = dt
-        self.rng = rng
         self.B = tuple(batch_shape)
+        self.rng = rng = RunDraws(rng, self.B)
         self._hist: list[tuple[float, np.ndarray, np.ndarray]] = []
         for name, st in (("relative", spec.relative), ("dvl", spec.dvl), ("imu", spec.imu), ("depth", spec.depth),
                          ("usbl", spec.usbl)):
@@ -206,8 +257,10 @@ class SensorSuite:
             st = getattr(spec, name)
             r = rows.get(name, n)
             period = 1.0 / st.rate_hz if st.rate_hz else dt
-            self._phase[name] = rng.uniform(0.0, period, self.B + (r,)) if st.rate_hz else np.zeros(self.B + (r,))
-            self._bias[name] = rng.normal(0.0, st.bias, self.B + (r, dims[name])) if st.bias else 0.0
+            self._phase[name] = (rng.once(lambda g, s: g.uniform(0.0, period, s), self.B + (r,)) if st.rate_hz
+                                 else np.zeros(self.B + (r,)))
+            self._bias[name] = (rng.once(lambda g, s: g.normal(0.0, st.bias, s), self.B + (r, dims[name]))
+                                if st.bias else 0.0)
         self._last_sample = {name: np.full(self.B + (rows.get(name, n),), -np.inf)
                              for name in ("relative", "dvl", "imu", "depth", "usbl")}
 
@@ -250,7 +303,7 @@ class SensorSuite:
             s = phase + j * P
             mask = (s > self._last_sample[name]) & (s >= 0.0) & (s + L > t - self.dt - 1e-12)
         if st.dropout:
-            mask &= self.rng.random(rows_shape) >= st.dropout
+            mask &= self.rng.uniform(f"{name}.dropout", rows_shape) >= st.dropout
         self._last_sample[name] = np.where(mask, s, self._last_sample[name])
         return mask, np.maximum(s, 0.0)
 
@@ -285,7 +338,7 @@ class SensorSuite:
         m, dist = self.model.measure(xs, ws)
         rel = m.rel
         if sp.relative.noise:
-            rel = rel + rng.normal(0.0, sp.relative.noise, rel.shape)
+            rel = rel + rng.normal("relative", sp.relative.noise, rel.shape)
         out["neighbour"] = Delivery(mask & m.rel_ok, rel + self._bias["relative"], s)
         for name in ("dvl", "imu", "depth", "usbl"):
             st = getattr(sp, name)
@@ -297,24 +350,24 @@ class SensorSuite:
             if name == "dvl":
                 v = np.moveaxis(ground_velocity(xv, wv)[:3], 0, -1)
                 if st.noise:
-                    v = v + rng.normal(0.0, st.noise, v.shape)
+                    v = v + rng.normal("dvl", st.noise, v.shape)
                 out[name] = Delivery(mask, v + self._bias[name], s)
             elif name == "imu":
-                psi = xv[3] + (np.radians(rng.normal(0.0, st.noise, xv[3].shape)) if st.noise else 0.0)
+                psi = xv[3] + (np.radians(rng.normal("imu.heading", st.noise, xv[3].shape)) if st.noise else 0.0)
                 if st.bias:
                     psi = psi + np.radians(self._bias[name][..., 0])
-                r = xv[7] + (np.radians(rng.normal(0.0, sp.yaw_rate_noise, xv[7].shape)) if sp.yaw_rate_noise else 0.0)
+                r = xv[7] + (np.radians(rng.normal("imu.yaw_rate", sp.yaw_rate_noise, xv[7].shape)) if sp.yaw_rate_noise else 0.0)
                 f = np.moveaxis(fv, 0, -1)
                 if sp.accel_noise:
-                    f = f + rng.normal(0.0, sp.accel_noise, f.shape)
+                    f = f + rng.normal("imu.accel", sp.accel_noise, f.shape)
                 out[name] = Delivery(mask, np.concatenate([np.stack([psi, r], axis=-1), f], axis=-1), s)
             elif name == "depth":
-                d = xv[2] + (rng.normal(0.0, st.noise, xv[2].shape) if st.noise else 0.0)
+                d = xv[2] + (rng.normal("depth", st.noise, xv[2].shape) if st.noise else 0.0)
                 out[name] = Delivery(mask, d + (self._bias[name][..., 0] if st.bias else 0.0), s)
             else:
                 p = np.moveaxis(xv[0:3], 0, -1)
                 if st.noise:
-                    p = p + rng.normal(0.0, st.noise, p.shape)
+                    p = p + rng.normal("usbl", st.noise, p.shape)
                 out[name] = Delivery(mask, p + self._bias[name], s)
         return out, dist
 

@@ -67,3 +67,15 @@ def test_bad_arguments_exit_2(tmp_path, capsys):
     assert "--runs 0" in capsys.readouterr().err
     assert montecarlo.main(["--runs", "2", "--perturbation", "1.5", "--out", str(tmp_path)]) == 2
     assert "--perturbation" in capsys.readouterr().err
+
+
+def test_any_run_of_a_noisy_batch_flies_the_same_alone():
+    # Run k of --seed S is --runs 1 --seed S+1000k: same start, current, plant and sensor noise (to float
+    # rounding: batched matrix products may round differently, by ~1e-6 m after 12 s).
+    sc = load_scenario(None, {"duration_s": 12, "sensors": {"relative": {"noise_m": 0.01, "dropout": 0.05},
+                                                            "dvl": {"noise_mps": 0.005, "rate_hz": 20}}})
+    _, batch = montecarlo.run_montecarlo(sc, runs=3, seed=11, perturbation=0.3)
+    _, alone = montecarlo.run_montecarlo(sc, runs=1, seed=11 + 2000, perturbation=0.3)
+    for column in ("max_abs_edge_error_after_settle_m", "min_pair_distance_m", "max_thrust_n", "settling_time_s"):
+        assert alone[column][0] == pytest.approx(batch[column][2], rel=1e-4), column
+    assert batch["min_pair_distance_m"][2] != pytest.approx(batch["min_pair_distance_m"][1], rel=1e-3)
