@@ -28,6 +28,8 @@ controller:
     sensing_range_m: 4.0
     steady_state_error_m: 0.1
     decay_rate_per_s: 0.2
+    give_up_after_s: 3.0     # an edge measured outside its funnel this long leaves the law (a dead neighbour)
+    recovery_speed_mps: 0.1  # ...but still pulls towards d* at up to this speed; rejoins within half its funnel
   gains: {k_E: 0.015, k_P: 2.0, k_V: 14.0, k_I: 5.0}   # see README, "Gains"
   velocity_funnel: {rho_inf_mps: [0.4, 0.4, 0.4], decay_rate_per_s: 0.5, initial_margin: 2.0, initial_min_mps: 0.6}
   yaw: {k_psi: 1.0, k_r: 0.6, blend_speed_mps: 0.1}

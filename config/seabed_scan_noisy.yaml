@@ -10,7 +10,7 @@ name: seabed_scan_noisy
 seed: 7
 duration_s: 150          # formation forms (0-20 s), then the whole search (ends at ~143 s)
 settle_time_s: 25        # steady-state spec checked after exp(-t/5) has decayed
-physics_rate_hz: 25      # RK4 step; a whole multiple of controller.rate_hz
+physics_rate_hz: 50      # RK4 step; a whole multiple of controller.rate_hz
 
 fleet:
   vehicles: 5
@@ -27,13 +27,15 @@ initial:                 # start near the formation, at rest
 
 controller:
   dims: 2                # formation in the horizontal plane, depth by PID
-  rate_hz: 25
+  rate_hz: 50            # relative positions every step; 25 Hz is not enough at this noise (README)
   funnel:                # the paper's performance specification
     safety_distance_m: 0.4
     sensing_range_m: 4.0
     steady_state_error_m: 0.1
     decay_rate_per_s: 0.2
-  gains: {k_E: 0.012, k_P: 0.7, k_V: 8.0, k_Vi: 12.0, k_I: 6.0, k_F: 0.8}   # README, "Robustness"
+    give_up_after_s: 3.0     # an edge measured outside its funnel this long leaves the law (a dead neighbour)
+    recovery_speed_mps: 0.1  # ...but still pulls towards d* at up to this speed; rejoins within half its funnel
+  gains: {k_E: 0.015, k_P: 0.7, k_V: 12.0, k_Vi: 12.0, k_I: 6.0, k_F: 0.8}   # README, "Robustness"
   measurements: {filter: true}   # neighbour velocities (for k_F) and latency compensation; DVL propagated by the IMU
   velocity_funnel: {rho_inf_mps: [0.4, 0.4, 0.4], decay_rate_per_s: 0.5, initial_margin: 2.0, initial_min_mps: 0.6}
   yaw: {k_psi: 1.0, k_r: 0.6, blend_speed_mps: 0.1}

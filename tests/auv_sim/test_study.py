@@ -112,7 +112,12 @@ def test_dead_follower_survivors_never_collide_and_the_report_names_its_edges():
     assert m["faults"] == [{"kind": "thrusters_off", "vehicle": 4, "at_s": 60.0}]
 
 
-def test_noisy_late_and_lossy_sensors_still_meet_the_specification():
+@pytest.fixture(scope="module")
+def noisy_study():
+    return run_study(load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml"))
+
+
+def test_noisy_late_and_lossy_sensors_still_meet_the_specification(noisy_study):
     # The robustness issue's condition (config/seabed_scan_noisy.yaml): 1 cm / 0.5 cm/s noise, DVL and USBL
     # at 20 Hz, 5 % dropout and 20 ms latency everywhere; the metrics are computed against ground truth.
     sc = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml")
@@ -120,20 +125,22 @@ def test_noisy_late_and_lossy_sensors_still_meet_the_specification():
     assert (s.relative.noise, s.relative.latency_s, s.relative.dropout) == (0.01, 0.02, 0.05)
     assert (s.dvl.noise, s.dvl.rate_hz, s.dvl.latency_s, s.dvl.dropout) == (0.005, 20.0, 0.02, 0.05)
     assert (s.usbl.noise, s.usbl.rate_hz, s.usbl.latency_s, s.usbl.dropout) == (0.01, 20.0, 0.02, 0.05)
-    m, _ = run_study(sc)
+    m, _ = noisy_study
     assert m["funnel_violations"] == 0
     assert m["max_abs_edge_error_after_settle_m"] < 0.1
     assert m["min_pair_distance_m"] > 0.4
     assert m["spec"]["passed"]
 
 
-def test_without_the_accelerometer_a_slow_late_dvl_breaks_the_specification():
-    # The same sensors with the DVL merely held between its (late) samples: the velocity loop sees a
-    # 20-70 ms old velocity and the formation leaves its funnels. This is what dvl_imu fixes.
+def test_without_the_accelerometer_a_slow_late_dvl_costs_most_of_the_margin(noisy_study):
+    # The same run with the DVL merely held between its (late, 20 Hz) samples: the velocity loop sees a
+    # 20-70 ms old velocity and the steady-state error nearly triples, to the edge of the 0.1 m band (its
+    # Monte Carlo passes 91 of 200 runs instead of 200; README). This is what dvl_imu fixes.
     sc = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml",
                        {"controller": {"measurements": {"dvl_imu": False}}})
     m, _ = run_study(sc)
-    assert not m["spec"]["passed"]
+    with_imu = noisy_study[0]["max_abs_edge_error_after_settle_m"]
+    assert m["max_abs_edge_error_after_settle_m"] > 2.0 * with_imu
 
 
 def test_a_stopped_leader_does_not_make_the_fleet_collide():
