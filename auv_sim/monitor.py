@@ -112,6 +112,10 @@ class RecordBuilder:
                 st = st if st is not None else first[a]
                 rho_lo[k, m] = _f(st, f"rho_lo.{b}", math.nan)
                 rho_hi[k, m] = _f(st, f"rho_hi.{b}", math.nan)
+        # A controller publishes no funnel until it has its first measurements (e.g. 20 ms late sensors):
+        # those samples take the width of the next status that has one (the funnels only narrow).
+        _backfill(rho_lo)
+        _backfill(rho_hi)
         lead = aligned[leader[0]]
         p_ref = np.array([[_f(st or first[leader[0]], f"p_ref.{c}", math.nan) for c in "xyz"] for st in lead])
         v_ref = np.array([[_f(st or first[leader[0]], f"v_ref.{c}", math.nan) for c in "xyz"] for st in lead])
@@ -123,6 +127,15 @@ class RecordBuilder:
                         leader=idx[leader[0]], dims=dims, v_err=v_err, rho_v=rho_v)
         rec.spec = spec  # type: ignore[attr-defined]
         return rec
+
+
+def _backfill(a: np.ndarray) -> None:
+    """Fill NaN entries of each column of ``a`` (K, m) with the next non-NaN value below (in place)."""
+    for col in a.T:
+        ok = np.flatnonzero(~np.isnan(col))
+        if ok.size and ok.size < col.size:
+            nxt = np.searchsorted(ok, np.arange(col.size))
+            col[:] = col[ok[np.minimum(nxt, ok.size - 1)]]
 
 
 def _align(series: dict[int, dict], stamps: list[int]) -> list[dict | None]:

@@ -1,0 +1,38 @@
+"""RecordBuilder: ground truth and formation status (as recorded or live) to a RunRecord."""
+
+import numpy as np
+
+from auv_sim.metrics import compute_metrics
+from auv_sim.monitor import RecordBuilder
+
+
+def _status(vehicle, leader, others, t, funnel=True):
+    v = {"vehicle": vehicle, "leader": "true" if leader else "false", "dims": "2",
+         "tau.x": "0.0", "tau.y": "0.0", "tau.z": "0.0", "tau.n": "0.0"}
+    v.update({f"d_star.{o}": "1.0" for o in others})
+    if funnel:      # before its first measurements a controller publishes no edge and no funnel
+        width = repr(float(0.5 * np.exp(-0.2 * t) + 0.1))
+        for o in others:
+            v.update({f"e.{o}": "0.0", f"rho_lo.{o}": width, f"rho_hi.{o}": width})
+    v.update({f"p_ref.{c}": "0.0" for c in "xyz"})
+    return v
+
+
+def test_samples_before_a_controllers_first_funnel_take_the_next_width_not_a_breach():
+    b = RecordBuilder()
+    stamps = [int(k * 20e6) for k in range(10)]
+    for k, ns in enumerate(stamps):
+        t = ns * 1e-9
+        b.add_ground_truth("auv0", ns, (0.0, 0.0, 10.0), 0.0, (0.0, 0.0, 0.0), 0.0)
+        b.add_ground_truth("auv1", ns, (1.05, 0.0, 10.0), 0.0, (0.0, 0.0, 0.0), 0.0)   # e = +5 cm: inside
+        b.add_status("auv0", ns, _status("auv0", True, ["auv1"], t, funnel=k >= 2))
+        b.add_status("auv1", ns, _status("auv1", False, ["auv0"], t, funnel=k >= 3))
+    rec = b.build()
+    assert np.isfinite(rec.rho_lo).all() and np.isfinite(rec.rho_hi).all()
+    assert rec.rho_hi[0, 0] == rec.rho_hi[2, 0]      # auv0 (the edge's owner here) published it first at k = 2
+    m = compute_metrics(rec, settle_time=0.1)
+    assert m["funnel_violations"] == 0
+    # A real breach is still one.
+    b.add_ground_truth("auv0", stamps[-1] + 20_000_000, (0.0, 0.0, 10.0), 0.0, (0.0, 0.0, 0.0), 0.0)
+    b.add_ground_truth("auv1", stamps[-1] + 20_000_000, (1.9, 0.0, 10.0), 0.0, (0.0, 0.0, 0.0), 0.0)
+    assert compute_metrics(b.build(), settle_time=0.1)["funnel_violations"] == 1
