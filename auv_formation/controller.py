@@ -66,6 +66,8 @@ NODE_PARAMETERS = {
                          "feedforward copies (empty: the leader; unset: every neighbour)"),
     "mission_start_s": (0.04, "ROS time at which mission time (funnels, trajectory) is zero [s]"),
     "lockstep": (False, "compute once per simulator step manifest instead of on the timer"),
+    "trigger": ("imu", "not lockstep: compute when an IMU sample arrives (imu; at most rate_hz, the timer is "
+                "the watchdog when the IMU is late or silent) or on the rate_hz timer alone (timer)"),
     "sensor_qos": ("reliable", "reliable | best_effort (match best-effort sensor drivers)"),
 }
 
@@ -110,13 +112,19 @@ class FormationControllerNode(Node):
             topic = self.topics.neighbour(other)
             self.create_subscription(PointStamped, topic, self._on_neighbour(idx, topic), qos)
         self.create_subscription(TwistWithCovarianceStamped, self.topics.dvl, self._counted(self.topics.dvl, self._on_dvl), qos)
-        self.create_subscription(Imu, self.topics.imu, self._counted(self.topics.imu, self._on_imu), qos)
         self.create_subscription(FluidPressure, self.topics.pressure,
                                  self._counted(self.topics.pressure, self._on_pressure), qos)
         self.create_subscription(PoseArray, self.topics.proximity,
                                  self._counted(self.topics.proximity, self._on_proximity), qos)
         if self.is_leader:
             self.create_subscription(PointStamped, self.topics.usbl, self._counted(self.topics.usbl, self._on_usbl), qos)
+        # The IMU last: an executor takes ready subscriptions in creation order, so a step the IMU triggers
+        # has already seen the other messages that arrived with it.
+        self._period_ns = int(round(1e9 / self.spec.rate_hz))
+        self._last_step_ns: int | None = None
+        self._lockstep = cfg["lockstep"]
+        self._on_imu_trigger = not self._lockstep and cfg["trigger"] == "imu"
+        self.create_subscription(Imu, self.topics.imu, self._counted(self.topics.imu, self._on_imu), qos)
         if cfg["lockstep"]:
             self.create_subscription(DiagnosticArray, self.topics.lockstep, self._on_manifest, SENSOR_QOS)
         else:
@@ -184,9 +192,13 @@ class FormationControllerNode(Node):
         qos = self._value("sensor_qos")
         if qos not in ("reliable", "best_effort"):
             raise ConfigError(f"{name}: sensor_qos = {qos!r}: must be 'reliable' or 'best_effort'")
+        trigger = self._value("trigger")
+        if trigger not in ("imu", "timer"):
+            raise ConfigError(f"{name}: trigger = {trigger!r}: must be 'imu' (compute on each IMU sample) "
+                              f"or 'timer' (on the rate_hz timer)")
         return {"spec": spec, "trajectory": traj, "vehicle": name, "neighbours": neighbours, "d_star": d_star,
                 "leader": bool(self._value("leader")), "upstream": upstream, "mission_start_s": float(self._value("mission_start_s")),
-                "lockstep": bool(self._value("lockstep")), "sensor_qos": qos}
+                "lockstep": bool(self._value("lockstep")), "sensor_qos": qos, "trigger": trigger}
 
     def _reference(self, t: float):
         p, v, _ = self.trajectory.sample(t)
@@ -255,6 +267,13 @@ class FormationControllerNode(Node):
                      else np.array([[a.x, a.y, a.z]], dtype=float))
             self.conditioner.submit_imu(np.array([True]), np.array([psi]), np.array([w.z]), stamp, now, force=force)
             self._have["imu"] = True
+            if self._on_imu_trigger:
+                # Event-triggered: compute at the sample's own time, at most rate_hz (a faster IMU is
+                # decimated; an accepted sample only: a rejected one leaves the step to the watchdog).
+                ns = to_ns(msg.header.stamp)
+                if (self.conditioner.t_imu[0] == stamp[0]
+                        and (self._last_step_ns is None or ns - self._last_step_ns >= self._period_ns // 2)):
+                    self._step(ns)
 
     def _on_pressure(self, msg: FluidPressure) -> None:
         if self._check_frame(msg, self.frame):
@@ -287,7 +306,11 @@ class FormationControllerNode(Node):
 
     # -- control -----------------------------------------------------------
     def _on_timer(self) -> None:
-        self._step(self.get_clock().now().nanoseconds)
+        now = self.get_clock().now().nanoseconds
+        if (self._on_imu_trigger and self._last_step_ns is not None
+                and now - self._last_step_ns < (3 * self._period_ns) // 2):
+            return                      # the IMU triggers the steps; the timer only covers for a late one
+        self._step(now)
 
     def _on_manifest(self, msg: DiagnosticArray) -> None:
         expected = {kv.key: int(kv.value) for st in msg.status for kv in st.values}
@@ -316,6 +339,10 @@ class FormationControllerNode(Node):
         t = (stamp_ns - self.mission_start_ns) * 1e-9
         if t < -1e-9:
             return
+        if not self._lockstep:          # real time: the IMU and the watchdog timer never step twice at once
+            if self._last_step_ns is not None and stamp_ns <= self._last_step_ns:
+                return
+            self._last_step_ns = stamp_ns
         missing = [k for k, ok in self._have.items() if not ok]
         if missing:
             self._publish(stamp_ns, np.zeros(4), None, f"waiting for {', '.join(missing)}",
@@ -398,8 +425,14 @@ class FormationControllerNode(Node):
                 values += [(f"p_ref.{c}", p_d[a]) for a, c in enumerate("xyz")]
                 values += [(f"v_ref.{c}", v_ref[a]) for a, c in enumerate("xyz")]
         values.append(("breach", bool(breaches)))
+        given_up = [other for k, other in enumerate(self.neighbours) if self.core.given_up[k]]
+        values += [(f"given_up.{other}", True) for other in given_up]
         funnel_note = (f"outside the funnel of edges to {', '.join(breaches)}" if breaches
                        else "all edges inside their funnels")
+        if given_up:
+            f = self.spec.funnel
+            funnel_note += (f"; given up (outside > {f.give_up_after_s:g} s, pulled back at <= "
+                            f"{f.recovery_speed:g} m/s): {', '.join(given_up)}")
         if level is None:
             level = DiagnosticStatus.ERROR if breaches else DiagnosticStatus.OK
             note = funnel_note

@@ -68,6 +68,8 @@ PARAMETERS = {
     "command_timeout_s": (20.0, "lockstep: wall time to wait for a controller's command before giving up [s]"),
     "resend_after_s": (1.0, "lockstep: wall time after which a vehicle whose command is missing gets its step's "
                             "sensor messages and manifest again (a restarted controller catches up) [s]"),
+    "realtime_substeps": (4, "realtime: at least this many physics steps per control period; each uses the "
+                             "commands received by its wall time, so a command acts as soon as it arrives"),
     "command_hold_s": (0.5, "realtime: a command older than this [s, sim time] is dropped and the vehicle's "
                             "thrusters idle (its controller is gone)"),
     "wait_for_ground_truth_subscribers": (False, "do not start until every ground-truth topic has a subscriber "
@@ -115,6 +117,8 @@ class SimulatorNode(Node):
         self.x = x0
         self.dt_ns = int(round(1e9 / sc.controller.rate_hz))
         self.sub = sc.substeps
+        if self.mode == "realtime":
+            self.sub = max(self.sub, int(self._param("realtime_substeps")))
         self.t0_ns = int(round(float(self._param("mission_start_s")) * 1e9))
         self.k = 0
         self.steps = int(round(self.duration * sc.controller.rate_hz))
@@ -202,7 +206,7 @@ class SimulatorNode(Node):
 
     # -- commands ----------------------------------------------------------
     def _on_thrust(self, i: int):
-        def callback(msg: WrenchStamped) -> None:
+        def callback(msg: WrenchStamped, info=None) -> None:
             f, q = msg.wrench.force, msg.wrench.torque
             values = (f.x, f.y, f.z, q.z)
             if msg.header.frame_id != self.frames[i] or not finite(*values):
@@ -215,7 +219,10 @@ class SimulatorNode(Node):
             self.cmd_stamp[i] = stamp
             sent = self._sent_wall.get(stamp)
             if sent is not None:
-                self.latencies_s.append(time.monotonic() - sent)
+                # Receipt at the middleware (rmw's received_timestamp, system clock), so the time this node
+                # spends publishing and integrating before it runs the callback is not counted.
+                received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
+                self.latencies_s.append(((received or time.time_ns()) - sent[i]) * 1e-9)
             fut = self._future
             if fut is not None and not fut.done() and np.all(self.cmd_stamp == self.t_ns):
                 fut.set_result(True)
@@ -263,7 +270,7 @@ class SimulatorNode(Node):
         water = self._water(t)
         streams, dist = self._sample(t, ns, water)
         contacts = self._contacts()
-        self._sent_wall[ns] = time.monotonic()
+        sent_wall = self._sent_wall[ns] = np.zeros(self.n, dtype=np.int64)
         if len(self._sent_wall) > 1000:
             self._sent_wall.pop(next(iter(self._sent_wall)))
         sent = self._step_msgs = [[] for _ in range(self.n)]
@@ -284,22 +291,12 @@ class SimulatorNode(Node):
         for i in range(self.n):
             p = self.pubs[i]
             msgs = self._msgs[i]
-            xi = x[i]
             if dvl_m[i]:
                 dvl = msgs["dvl"]
                 dvl.header.stamp = dvl_t[i]
                 lin = dvl.twist.twist.linear
                 lin.x, lin.y, lin.z = dvl_v[i]
                 self._publish(p["dvl"], dvl, sent[i])
-            if imu_m[i]:
-                imu = msgs["imu"]
-                imu.header.stamp = imu_t[i]
-                q = imu.orientation
-                q.x, q.y, q.z, q.w = yaw_to_quaternion(imu_v[i][0])
-                imu.angular_velocity.z = imu_v[i][1]
-                acc = imu.linear_acceleration                 # specific force [m/s^2, FRD]: -9.81 on z at rest
-                acc.x, acc.y, acc.z = imu_v[i][2:5]
-                self._publish(p["imu"], imu, sent[i])
             if dep_m[i]:
                 pr = msgs["pressure"]
                 pr.header.stamp = dep_t[i]
@@ -314,7 +311,20 @@ class SimulatorNode(Node):
                 u.header.stamp = usb_t[i]
                 u.point.x, u.point.y, u.point.z = usb_v[i]
                 self._publish(p["usbl"], u, sent[i])
-            gt = msgs["gt"]
+            if imu_m[i]:          # last: a controller triggered by its IMU has the rest of the step
+                imu = msgs["imu"]
+                imu.header.stamp = imu_t[i]
+                q = imu.orientation
+                q.x, q.y, q.z, q.w = yaw_to_quaternion(imu_v[i][0])
+                imu.angular_velocity.z = imu_v[i][1]
+                acc = imu.linear_acceleration                 # specific force [m/s^2, FRD]: -9.81 on z at rest
+                acc.x, acc.y, acc.z = imu_v[i][2:5]
+                self._publish(p["imu"], imu, sent[i])
+            sent_wall[i] = time.time_ns()           # the vehicle has its step: the latency counts from here
+        for i in range(self.n):                     # ground truth after every vehicle's sensors
+            p = self.pubs[i]
+            xi = x[i]
+            gt = self._msgs[i]["gt"]
             gt.header.stamp = stamp
             pos = gt.pose.pose.position
             pos.x, pos.y, pos.z = xi[0], xi[1], xi[2]
@@ -437,22 +447,29 @@ class SimulatorNode(Node):
         self._publish(self.status_pub, arr)
 
     # -- physics -----------------------------------------------------------
-    def advance(self) -> None:
-        """Integrate one control period with the held commands, publishing /clock at each physics step."""
+    def advance(self, before_substep=None) -> None:
+        """Integrate one control period with the held commands, publishing /clock at each physics step.
+
+        ``before_substep(j)`` (real time) is called before physics step j, e.g. to wait for its wall time
+        and take the commands that arrived meanwhile: each step uses the commands held when it starts.
+        """
         h = self.dt_ns * 1e-9 / self.sub
         t = self.mission_time
-        tau = self.tau
-        if self.mode == "realtime":
-            stale = self.t_ns - self.cmd_stamp > self.command_hold_ns
-            if stale.any():
-                tau = tau.copy()
-                tau[:, stale] = 0.0                     # no controller: the thrusters idle
-        for vehicle, at in self.thrusters_off:
-            if t >= at:
-                tau = tau.copy()
-                tau[:, vehicle] = 0.0                   # dead thrusters: it drifts with the current
-        u = self._u_last = self.plant.input_acceleration(tau)
         for j in range(self.sub):
+            if before_substep is not None:
+                before_substep(j)
+            tau = self.tau
+            if self.mode == "realtime":
+                stale = self.t_ns - self.cmd_stamp > self.command_hold_ns
+                if stale.any():
+                    tau = tau.copy()
+                    tau[:, stale] = 0.0                 # no controller: the thrusters idle
+            for vehicle, at in self.thrusters_off:
+                if t >= at:
+                    tau = tau.copy()
+                    tau[:, vehicle] = 0.0               # dead thrusters: it drifts with the current
+            if j == 0 or before_substep is not None:
+                u = self._u_last = self.plant.input_acceleration(tau)
             tj = t + j * h
             water = (self._water(tj), self._water(tj + 0.5 * h), self._water(tj + h))
             self.x = integrate(dynamics_accel, tj, self.x, h, u, self.plant, water)
@@ -568,22 +585,29 @@ def run_lockstep(executor, sim: SimulatorNode, on_step=None) -> None:
 
 
 def run_realtime(executor, sim: SimulatorNode, on_step=None) -> None:
-    """Fly the mission paced by the wall clock (``sim.rate`` times real time); no waiting for commands."""
+    """Fly the mission paced by the wall clock (``sim.rate`` times real time); no waiting for commands.
+
+    Each physics step starts at its own wall time with the commands received by then, so the plant sees a
+    command as soon as it arrives (within a physics step), as a vehicle's thrusters would.
+    """
     period = sim.dt_ns * 1e-9 / sim.rate
     start = time.monotonic()
+
+    def spin_until(deadline: float) -> None:
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return
+            executor.spin_once(timeout_sec=remaining)
+
     while not sim.finished:
         sim.publish_step(lockstep=False)
         step = sim.k
         if step == sim.steps:
             sim.k += 1
             break
-        sim.advance()
-        deadline = start + (step + 1) * period
-        while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                break
-            executor.spin_once(timeout_sec=remaining)
+        sim.advance(lambda j, step=step: spin_until(start + (step + j / sim.sub) * period))
+        spin_until(start + (step + 1) * period)
         if on_step is not None:
             on_step(sim)
 

@@ -83,11 +83,13 @@ class FakeSensors:
         self.clock.publish(Clock(clock=to_time(ns)))
 
 
-def make_controller(ctx, ex, lockstep=False, extra=None):
+def make_controller(ctx, ex, lockstep=False, extra=None, trigger="timer"):
+    """Vehicle FOLLOWER's controller; on its timer unless ``trigger="imu"`` (steps driven by the test)."""
+    from rclpy.parameter import Parameter
+
     params = ros_parameters(SC, lockstep=lockstep)
-    ov = controller_overrides(params, FOLLOWER)
+    ov = controller_overrides(params, FOLLOWER) + [Parameter("trigger", value=trigger)]
     if extra:
-        from rclpy.parameter import Parameter
         ov += [Parameter(k, value=v) for k, v in extra.items()]
     node = FormationControllerNode(context=ctx, namespace=f"/auv{FOLLOWER}", parameter_overrides=ov)
     ex.add_node(node)
@@ -249,6 +251,69 @@ def test_a_silent_neighbour_is_held_then_dropped_and_a_silent_dvl_stops_the_hori
         assert math.isfinite(cmd.force.z) and math.isfinite(cmd.torque.z)
 
 
+def test_an_edge_outside_its_funnel_too_long_is_named_given_up_in_the_status():
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex)
+        fake = FakeSensors(ctx, node.name, node.neighbours)
+        ex.add_node(fake.node)
+        assert spin_until(ex, lambda: fake.node.count_subscribers("/clock") > 0)
+        far = dict(REL, auv2=(0.0, 1.6, 0.0))          # d* = 1: 0.6 m too long, late in the mission
+        t_ns = node.mission_start_ns + 60_000_000_000
+        give_up = node.spec.funnel.give_up_after_s
+        end = t_ns + int((give_up + 0.5) * 1e9)
+        while t_ns < end:
+            _feed(node, t_ns, rel=far)
+            node._step(t_ns)
+            t_ns += 40_000_000
+        last = t_ns - 40_000_000
+        assert spin_until(ex, lambda: any(to_ns(a.header.stamp) == last for a in fake.status))
+        st = next(a for a in fake.status if to_ns(a.header.stamp) == last).status[0]
+        values = {kv.key: kv.value for kv in st.values}
+        assert values.get("given_up.auv2") == "true" and "given_up.auv0" not in values, values
+        assert st.level == DiagnosticStatus.ERROR
+        assert "given up" in st.message and "auv2" in st.message, st.message
+
+
+def test_in_real_time_each_imu_sample_triggers_a_step_at_its_stamp_and_the_timer_covers_a_silent_imu():
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex, trigger="imu")
+        fake = FakeSensors(ctx, node.name, node.neighbours)
+        ex.add_node(fake.node)
+        assert spin_until(ex, lambda: fake.node.count_subscribers("/clock") > 0)
+        sent: list[WrenchStamped] = []
+        node.thrust_pub.publish = sent.append
+        nb, on_dvl, on_imu, on_p = _direct(node)
+        start = node.mission_start_ns
+
+        def sample(ns, imu=True):                   # the simulator's order: the IMU last
+            rel, d, i, p = _msgs(node, ns)
+            for o, m in rel.items():
+                nb[o](m)
+            on_dvl(d)
+            on_p(p)
+            if imu:
+                on_imu(i)
+
+        fake.tick(start)
+        spin_until(ex, lambda: False, 0.2)
+        sent.clear()                                 # (the timer's first tick: "waiting for" sensors)
+        sample(start + 40_000_000)
+        assert [to_ns(w.header.stamp) for w in sent] == [start + 40_000_000]   # no timer tick needed
+        sample(start + 50_000_000)                   # 10 ms later: faster than rate_hz, decimated
+        assert len(sent) == 1
+        sample(start + 80_000_000)
+        assert [to_ns(w.header.stamp) for w in sent] == [start + 40_000_000, start + 80_000_000]
+        assert node.conditioner.health.neighbour_ok.all()          # the step saw the whole burst
+        assert sent[-1].wrench.force.x != 0.0
+        # The IMU falls silent: the timer steps once the last step is 1.5 periods old.
+        fake.tick(start + 120_000_000)
+        spin_until(ex, lambda: False, 0.2)
+        assert len(sent) == 2                        # 40 ms after the last step: still the IMU's turn
+        fake.tick(start + 160_000_000)
+        assert spin_until(ex, lambda: len(sent) == 3)
+        assert to_ns(sent[-1].header.stamp) == start + 160_000_000
+
+
 def test_lockstep_controller_waits_for_every_announced_message_whatever_the_order():
     with ros_context() as (ctx, ex, _):
         node = make_controller(ctx, ex, lockstep=True)
@@ -340,6 +405,7 @@ def test_fuzzed_hostile_sensor_messages_never_raise_and_never_command_nan_or_bey
             node.conditioner = MeasurementConditioner(node.spec.measurements, 1, np.zeros(len(node.neighbours), dtype=np.intp))
             node._have = {k: False for k in node._have}
             node.core.reset()
+            node._last_step_ns = None               # (IMU-triggered by default: hostile IMU samples step it too)
             sent.clear()
             t_ns = node.mission_start_ns
             for kind, vals, offset, good_frame, idx, dt_ms in events:

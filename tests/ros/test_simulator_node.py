@@ -108,13 +108,19 @@ def test_each_controller_subscribes_only_to_its_own_sensor_topics_and_clock():
         def subscriptions(i):
             return {name for name, _ in probe.get_subscriber_names_and_types_by_node("controller", f"/auv{i}")}
 
-        assert spin_until(ex, lambda: all(subscriptions(i) for i in range(SC.n)), 10.0)
-        spin_until(ex, lambda: False, 0.5)
-        for i in range(SC.n):
+        def own_topics(i):
             own = {f"/auv{i}/neighbours/auv{j}" for j in g.neighbours(i)}
             own |= {f"/auv{i}/dvl", f"/auv{i}/imu", f"/auv{i}/pressure", f"/auv{i}/proximity", f"/auv{i}/sim/lockstep"}
             if i == SC.leader:
                 own.add(f"/auv{i}/usbl")
+            return own
+
+        # Discovery is gradual: wait until every expected subscription is visible, then a little longer
+        # for anything unexpected to show up, and require the exact set.
+        assert spin_until(ex, lambda: all(subscriptions(i) >= own_topics(i) for i in range(SC.n)), 20.0)
+        spin_until(ex, lambda: False, 0.5)
+        for i in range(SC.n):
+            own = own_topics(i)
             found = subscriptions(i)
             assert found == own | {"/clock"}, f"auv{i} subscribes to {sorted(found)}"
             assert not any(t.startswith("/auv") and not t.startswith(f"/auv{i}/") for t in found)
