@@ -12,8 +12,9 @@ Measures, in one run:
 * a plain reference loop (a Python loop over vehicles, RK4, the same model) and every in-process
   figure as a ratio to it;
 * unless ``--no-ros``: the lockstep ROS suite's real-time factor for 5 vehicles, one process each
-  (``python -m auv_sim.bringup``) and all controllers in one (``--one-process``), and the command latency (sensor stamp to command receipt at the
-  simulator) p50 and p99 in real-time mode.
+  (``python -m auv_sim.bringup``) and all controllers in one (``--one-process``), the command latency
+  (from the simulator publishing a vehicle's sensors to the middleware's receipt of its command) p50 and
+  p99 in real-time mode, both ways, and the rate and specification of 25 vehicles in real time.
 
 Prints a table and writes JSON (``--out``, default ``out/bench.json``; ``--json`` also prints it on the
 last line). Targets from the speed issue are printed next to each figure with the factor by which it
@@ -113,18 +114,21 @@ def ros_figures(duration: float) -> dict:
     from auv_sim.bringup import acquire_domain, run_mission
 
     out: dict = {}
-    sc = scenario(5, duration)
-    for mode in ("lockstep", "lockstep_one_process", "realtime"):
+    # (name, vehicles, real time, all controllers in one process)
+    modes = (("lockstep", 5, False, False), ("lockstep_one_process", 5, False, True), ("realtime", 5, True, False),
+             ("realtime_one_process", 5, True, True), ("realtime_25_one_process", 25, True, True))
+    for mode, n, realtime, one_process in modes:
         lock = acquire_domain()
         try:
             with tempfile.TemporaryDirectory() as tmp:
-                m = run_mission(sc, Path(tmp), lock.domain, realtime=mode == "realtime", duration=duration,
-                                figures=False, quiet=True, one_process=mode == "lockstep_one_process")
+                m = run_mission(scenario(n, duration), Path(tmp), lock.domain, realtime=realtime, duration=duration,
+                                figures=False, quiet=True, one_process=one_process)
         finally:
             lock.release()
-        out[mode] = {"rtf": m.get("realtime_factor"), "sim_rtf": m.get("sim_realtime_factor"),
+        out[mode] = {"vehicles": n, "rtf": m.get("realtime_factor"), "sim_rtf": m.get("sim_realtime_factor"),
                      "latency_p50_ms": m.get("command_latency_p50_ms"), "latency_p99_ms": m.get("command_latency_p99_ms"),
-                     "spec_passed": m["spec"]["passed"]}
+                     "spec_passed": m["spec"]["passed"],
+                     "max_abs_edge_error_after_settle_m": m.get("max_abs_edge_error_after_settle_m")}
     return out
 
 
@@ -160,7 +164,8 @@ def main(args: list[str] | None = None) -> int:
         cost = np.array([c["us_per_step"] for c in r["controller"]])
         r["controller_cost_exponent_vs_edges"] = float(np.polyfit(np.log(edges), np.log(cost), 1)[0])
         if not ns.no_ros:
-            say("ROS suite: lockstep and real time, 5 vehicles, one process each ...", file=sys.stderr)
+            say("ROS suite: lockstep and real time, 5 vehicles (one process each, and --one-process), "
+                "25 vehicles in real time ...", file=sys.stderr)
             r["ros"] = ros_figures(ns.duration)
 
         lines = ["figure                                           value          vs reference   vs target"]
@@ -186,6 +191,12 @@ def main(args: list[str] | None = None) -> int:
             lines.append(f"ROS lockstep RTF, 5 vehicles, 2 processes       {op['rtf']:10.2f}x   (bringup --one-process)")
             lines.append(f"ROS real time: command latency p50 / p99 [ms]   {rt['latency_p50_ms']:6.2f} / {rt['latency_p99_ms']:6.2f}       "
                          + _vs(rt["latency_p99_ms"], TARGETS["realtime_latency_p99_ms"], lower_is_better=True))
+            ro = r["ros"]["realtime_one_process"]
+            lines.append(f"  the same, --one-process                       {ro['latency_p50_ms']:6.2f} / {ro['latency_p99_ms']:6.2f}")
+            big = r["ros"]["realtime_25_one_process"]
+            lines.append(f"ROS real time, 25 vehicles (--one-process): rate {big['sim_rtf']:6.2f}x, specification "
+                         f"{'met' if big['spec_passed'] else 'not met'}   target rate 1.0 and the specification: "
+                         + ("met" if big["spec_passed"] and big["sim_rtf"] >= 0.99 else "missed"))
         print("\n".join(lines))
         write_json(r, ns.out)
         print(f"wrote {ns.out}")
