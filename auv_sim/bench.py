@@ -111,21 +111,32 @@ def reference_loop(n: int = 5, steps: int = 500) -> dict:
 
 
 def ros_figures(duration: float) -> dict:
-    from auv_sim.bringup import acquire_domain, run_mission
+    from auv_sim.bringup import BringupError, acquire_domain, run_mission
 
     out: dict = {}
     # (name, vehicles, real time, all controllers in one process)
     modes = (("lockstep", 5, False, False), ("lockstep_one_process", 5, False, True), ("realtime", 5, True, False),
              ("realtime_one_process", 5, True, True), ("realtime_25_one_process", 25, True, True))
     for mode, n, realtime, one_process in modes:
-        lock = acquire_domain()
-        try:
-            with tempfile.TemporaryDirectory() as tmp:
-                m = run_mission(scenario(n, duration), Path(tmp), lock.domain, realtime=realtime, duration=duration,
-                                figures=False, quiet=True, one_process=one_process)
-        finally:
-            lock.release()
-        out[mode] = {"vehicles": n, "rtf": m.get("realtime_factor"), "sim_rtf": m.get("sim_realtime_factor"),
+        failures = []
+        for _attempt in range(2):
+            # Discovery between freshly started processes occasionally fails on this machine ("controllers
+            # not connected"); such a run measures nothing, so it is flown once more and the failure reported.
+            lock = acquire_domain()
+            try:
+                with tempfile.TemporaryDirectory() as tmp:
+                    m = run_mission(scenario(n, duration), Path(tmp), lock.domain, realtime=realtime,
+                                    duration=duration, figures=False, quiet=True, one_process=one_process)
+                break
+            except BringupError as exc:
+                failures.append(str(exc).splitlines()[-1].strip())
+                print(f"  {mode}: {failures[-1]}; flying it again", file=sys.stderr)
+            finally:
+                lock.release()
+        else:
+            out[mode] = {"vehicles": n, "failed": failures}
+            continue
+        out[mode] = {"failed_attempts": failures, "vehicles": n, "rtf": m.get("realtime_factor"), "sim_rtf": m.get("sim_realtime_factor"),
                      "latency_p50_ms": m.get("command_latency_p50_ms"), "latency_p99_ms": m.get("command_latency_p99_ms"),
                      "spec_passed": m["spec"]["passed"],
                      "max_abs_edge_error_after_settle_m": m.get("max_abs_edge_error_after_settle_m")}
@@ -184,19 +195,26 @@ def main(args: list[str] | None = None) -> int:
                      "                  target 1 (linear) or less")
         lines.append(f"reference loop (Python over vehicles, RK4)      {ref_vps:10.0f} vehicle-steps/s (plant only)")
         if "ros" in r:
-            lk, rt = r["ros"]["lockstep"], r["ros"]["realtime"]
-            lines.append(f"ROS lockstep RTF, 5 vehicles, 6 processes       {lk['rtf']:10.2f}x                 "
-                         + _vs(lk["rtf"], TARGETS["ros_lockstep_rtf_5"]))
-            op = r["ros"]["lockstep_one_process"]
-            lines.append(f"ROS lockstep RTF, 5 vehicles, 2 processes       {op['rtf']:10.2f}x   (bringup --one-process)")
-            lines.append(f"ROS real time: command latency p50 / p99 [ms]   {rt['latency_p50_ms']:6.2f} / {rt['latency_p99_ms']:6.2f}       "
-                         + _vs(rt["latency_p99_ms"], TARGETS["realtime_latency_p99_ms"], lower_is_better=True))
-            ro = r["ros"]["realtime_one_process"]
-            lines.append(f"  the same, --one-process                       {ro['latency_p50_ms']:6.2f} / {ro['latency_p99_ms']:6.2f}")
-            big = r["ros"]["realtime_25_one_process"]
-            lines.append(f"ROS real time, 25 vehicles (--one-process): rate {big['sim_rtf']:6.2f}x, specification "
-                         f"{'met' if big['spec_passed'] else 'not met'}   target rate 1.0 and the specification: "
-                         + ("met" if big["spec_passed"] and big["sim_rtf"] >= 0.99 else "missed"))
+            ros = r["ros"]
+
+            def line(mode: str, text) -> None:
+                e = ros[mode]
+                lines.append(text(e) if "failed" not in e else f"{mode}: not measured, the mission failed twice "
+                                                                  f"({e['failed'][-1]})")
+
+            line("lockstep", lambda e: f"ROS lockstep RTF, 5 vehicles, 6 processes       {e['rtf']:10.2f}x                 "
+                 + _vs(e["rtf"], TARGETS["ros_lockstep_rtf_5"]))
+            line("lockstep_one_process",
+                 lambda e: f"ROS lockstep RTF, 5 vehicles, 2 processes       {e['rtf']:10.2f}x   (bringup --one-process)")
+            line("realtime", lambda e: f"ROS real time: command latency p50 / p99 [ms]   {e['latency_p50_ms']:6.2f} / "
+                 f"{e['latency_p99_ms']:6.2f}       "
+                 + _vs(e["latency_p99_ms"], TARGETS["realtime_latency_p99_ms"], lower_is_better=True))
+            line("realtime_one_process", lambda e: f"  the same, --one-process                       "
+                 f"{e['latency_p50_ms']:6.2f} / {e['latency_p99_ms']:6.2f}")
+            line("realtime_25_one_process",
+                 lambda e: f"ROS real time, 25 vehicles (--one-process): rate {e['sim_rtf']:6.2f}x, specification "
+                 f"{'met' if e['spec_passed'] else 'not met'}   target rate 1.0 and the specification: "
+                 + ("met" if e["spec_passed"] and e["sim_rtf"] >= 0.99 else "missed"))
         print("\n".join(lines))
         write_json(r, ns.out)
         print(f"wrote {ns.out}")
