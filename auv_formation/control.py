@@ -727,7 +727,8 @@ class FormationController:
         tau[..., :d] = velocity_force(v_err, rho_v, gains.k_V)
         tracking = np.abs(v_err) < self._rho_v_inf
         if gains.k_I > 0.0:
-            self._following = tracking.all(axis=-1)
+            # (an elementwise and of the axes: a third of the cost of tracking.all(axis=-1) on these sizes)
+            self._following = tracking[..., 0] & tracking[..., 1] if d == 2 else tracking.all(axis=-1)
         if gains.k_Vi > 0.0:
             # Velocity PI: the integral learns the drag; frozen on saturated axes (anti-windup) and
             # while the velocity is not measured.
