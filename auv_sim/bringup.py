@@ -200,7 +200,8 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
 
     out.mkdir(parents=True, exist_ok=True)
     T = duration if duration is not None else sc.duration
-    params = ros_parameters(sc, lockstep=not realtime, scenario_path=str(Path(sc.source).resolve()),
+    # The simulator loads the scenario itself: with --set overrides, from a merged copy in the run's directory.
+    params = ros_parameters(sc, lockstep=not realtime, scenario_path=str(sc.write_merged(out / "scenario.yaml")),
                             mode="realtime" if realtime else "lockstep", rate=rate, duration_s=T)
     params["/simulator"]["ros__parameters"].update(wait_for_ground_truth_subscribers=True, exit_when_done=False,
                                                    wait_for_node="recorder" if bag_path is not None else "")

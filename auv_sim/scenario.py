@@ -94,6 +94,20 @@ class Scenario:
     thrusters: Thrusters = field(default_factory=lambda: Thrusters())
     faults: tuple = ()
     source: str = "<built-in>"
+    merged: dict | None = field(default=None, repr=False, compare=False)
+    """The config as loaded with its overrides (``--set``) merged in, when there were any: what another
+    process (the ROS simulator) must load to fly the same scenario (:meth:`write_merged`)."""
+
+    def write_merged(self, path: Path) -> Path:
+        """Write the overridden config to ``path`` (YAML) and return it; without overrides, the source file."""
+        if self.merged is None:
+            return Path(self.source).resolve()
+        import yaml
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(f"# {self.source} with the command line's --set overrides merged in\n"
+                        + yaml.safe_dump(self.merged, sort_keys=False))
+        return path.resolve()
 
     @property
     def n(self) -> int:
@@ -155,9 +169,10 @@ def load_scenario(path: str | Path | None = None, overrides: dict | None = None)
     """Read and validate a scenario file (default ``config/seabed_scan.yaml``)."""
     path = Path(path) if path is not None else DEFAULT_CONFIG
     data = load_yaml(path)
-    if overrides:
-        data = _merge(data, overrides)
-    return scenario_from_dict(data, source=str(path))
+    if not overrides:
+        return scenario_from_dict(data, source=str(path))
+    data = _merge(data, overrides)
+    return replace(scenario_from_dict(data, source=str(path)), merged=data)
 
 
 def _merge(base: dict, over: dict) -> dict:

@@ -82,3 +82,18 @@ def test_committed_ros_parameter_file_is_generated_from_the_default_scenario():
                        capture_output=True, text=True, check=True)
     assert r.stdout == (REPO / "config" / "seabed_scan.params.yaml").read_text(), \
         "regenerate: python -m auv_sim.rosparams config/seabed_scan.yaml > config/seabed_scan.params.yaml"
+
+
+def test_overrides_reach_another_process_through_the_merged_copy(tmp_path):
+    # The ROS simulator loads the scenario itself: bringup --set must reach it (it flew the file's 5
+    # vehicles while 25 controllers waited for their sensors).
+    from auv_sim.scenario import DEFAULT_CONFIG, load_scenario
+
+    over = {"fleet": {"vehicles": 7, "formation": {"kind": "ring", "spacing_m": 1.5}, "edges": None},
+            "sensors": {"relative": {"noise_m": 0.004}}}
+    sc = load_scenario(None, over)
+    copy = load_scenario(sc.write_merged(tmp_path / "scenario.yaml"))
+    assert copy.n == 7 and copy.sensors.relative.noise == 0.004
+    assert copy.formation.graph.edges == sc.formation.graph.edges
+    assert load_scenario().write_merged(tmp_path / "unused.yaml") == DEFAULT_CONFIG.resolve()
+    assert not (tmp_path / "unused.yaml").exists()
