@@ -447,6 +447,21 @@ class SimulatorNode(Node):
         self._publish(self.status_pub, arr)
 
     # -- physics -----------------------------------------------------------
+    def _held_commands(self, t: float) -> np.ndarray:
+        """What the thrusters deliver now (4, n): the latest commands, zero for a vehicle whose controller
+        is gone (real time) or whose thrusters are dead at mission time ``t``."""
+        tau = self.tau
+        if self.mode == "realtime":
+            stale = self.t_ns - self.cmd_stamp > self.command_hold_ns
+            if stale.any():
+                tau = tau.copy()
+                tau[:, stale] = 0.0                     # no controller: the thrusters idle
+        for vehicle, at in self.thrusters_off:
+            if t >= at:
+                tau = tau.copy()
+                tau[:, vehicle] = 0.0                   # dead thrusters: it drifts with the current
+        return tau
+
     def advance(self, before_substep=None) -> None:
         """Integrate one control period with the held commands, publishing /clock at each physics step.
 
@@ -458,18 +473,8 @@ class SimulatorNode(Node):
         for j in range(self.sub):
             if before_substep is not None:
                 before_substep(j)
-            tau = self.tau
-            if self.mode == "realtime":
-                stale = self.t_ns - self.cmd_stamp > self.command_hold_ns
-                if stale.any():
-                    tau = tau.copy()
-                    tau[:, stale] = 0.0                 # no controller: the thrusters idle
-            for vehicle, at in self.thrusters_off:
-                if t >= at:
-                    tau = tau.copy()
-                    tau[:, vehicle] = 0.0               # dead thrusters: it drifts with the current
-            if j == 0 or before_substep is not None:
-                u = self._u_last = self.plant.input_acceleration(tau)
+            if j == 0 or before_substep is not None:        # (in lockstep the commands cannot change)
+                u = self._u_last = self.plant.input_acceleration(self._held_commands(t))
             tj = t + j * h
             water = (self._water(tj), self._water(tj + 0.5 * h), self._water(tj + h))
             self.x = integrate(dynamics_accel, tj, self.x, h, u, self.plant, water)
