@@ -725,7 +725,8 @@ class FormationController:
         rho_v = self.velocity_funnel(t)
         tau = np.empty(nu.shape)
         tau[..., :d] = velocity_force(v_err, rho_v, gains.k_V)
-        tracking = np.abs(v_err) < self._rho_v_inf
+        if gains.k_I > 0.0 or gains.k_Vi > 0.0:
+            tracking = np.abs(v_err) < self._rho_v_inf       # the integrators learn only from these axes
         if gains.k_I > 0.0:
             # (an elementwise and of the axes: a third of the cost of tracking.all(axis=-1) on these sizes)
             self._following = tracking[..., 0] & tracking[..., 1] if d == 2 else tracking.all(axis=-1)
