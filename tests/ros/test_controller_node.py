@@ -96,6 +96,21 @@ def make_controller(ctx, ex, lockstep=False, extra=None, trigger="timer"):
     return node
 
 
+def controller_and_fake(ctx, ex, **kw):
+    """FOLLOWER's controller (``make_controller`` keywords) and a :class:`FakeSensors` for it, connected:
+    its /clock and DVL subscriptions (and, in lockstep, the manifest's) matched."""
+    node = make_controller(ctx, ex, **kw)
+    fake = FakeSensors(ctx, node.name, node.neighbours)
+    ex.add_node(fake.node)
+
+    def connected() -> bool:
+        ok = fake.node.count_subscribers("/clock") > 0 and fake.dvl.get_subscription_count() > 0
+        return ok and (not kw.get("lockstep") or fake.manifest.get_subscription_count() > 0)
+
+    assert spin_until(ex, connected)
+    return node, fake
+
+
 REL = {"auv0": (-0.5, 0.55, 0.0), "auv2": (0.0, 1.05, 0.02), "auv4": (-1.02, 0.0, 0.0)}
 
 
@@ -110,10 +125,7 @@ def expected_tau(node, t, rel, nu, psi, depth, steps_before=0):
 
 def test_controller_computes_the_core_law_from_its_own_sensor_topics():
     with ros_context() as (ctx, ex, _):
-        node = make_controller(ctx, ex)
-        fake = FakeSensors(ctx, node.name, node.neighbours)
-        ex.add_node(fake.node)
-        assert spin_until(ex, lambda: fake.dvl.get_subscription_count() > 0 and fake.node.count_subscribers("/clock") > 0)
+        node, fake = controller_and_fake(ctx, ex)
         start = node.mission_start_ns
         # Before any sensor data: a zero command and a WARN status that says what is missing.
         fake.tick(start)
@@ -143,10 +155,7 @@ def test_controller_computes_the_core_law_from_its_own_sensor_topics():
 
 def test_controller_rejects_wrong_frames_and_non_finite_values_and_counts_them():
     with ros_context() as (ctx, ex, _):
-        node = make_controller(ctx, ex)
-        fake = FakeSensors(ctx, node.name, node.neighbours)
-        ex.add_node(fake.node)
-        assert spin_until(ex, lambda: fake.dvl.get_subscription_count() > 0)
+        node, fake = controller_and_fake(ctx, ex)
         fake.publish(node.mission_start_ns, REL, frame="map_ned")           # 3 neighbour messages in the wrong frame
         fake.publish(node.mission_start_ns, {"auv0": (math.nan, 0.0, 0.0)})  # one NaN
         assert spin_until(ex, lambda: node.rejected >= 4)
@@ -196,10 +205,7 @@ def _feed(node, ns, **kw):
 
 def test_out_of_order_and_future_stamps_are_rejected_and_counted_in_the_status():
     with ros_context() as (ctx, ex, _):
-        node = make_controller(ctx, ex)
-        fake = FakeSensors(ctx, node.name, node.neighbours)
-        ex.add_node(fake.node)
-        assert spin_until(ex, lambda: fake.node.count_subscribers("/clock") > 0 and fake.dvl.get_subscription_count() > 0)
+        node, fake = controller_and_fake(ctx, ex)
         start = node.mission_start_ns
         fake.tick(start + 1_000_000_000)
         assert spin_until(ex, lambda: node.get_clock().now().nanoseconds == start + 1_000_000_000)
@@ -219,10 +225,7 @@ def test_out_of_order_and_future_stamps_are_rejected_and_counted_in_the_status()
 
 def test_a_silent_neighbour_is_held_then_dropped_and_a_silent_dvl_stops_the_horizontal_thrust():
     with ros_context() as (ctx, ex, _):
-        node = make_controller(ctx, ex)
-        fake = FakeSensors(ctx, node.name, node.neighbours)
-        ex.add_node(fake.node)
-        assert spin_until(ex, lambda: fake.node.count_subscribers("/clock") > 0)
+        node, fake = controller_and_fake(ctx, ex)
         start = node.mission_start_ns
         timeout = node.spec.measurements.neighbour_timeout_s
         _feed(node, start, nu=(0.3, 0.1, 0.0, 0.0))
@@ -253,10 +256,7 @@ def test_a_silent_neighbour_is_held_then_dropped_and_a_silent_dvl_stops_the_hori
 
 def test_an_edge_outside_its_funnel_too_long_is_named_given_up_in_the_status():
     with ros_context() as (ctx, ex, _):
-        node = make_controller(ctx, ex)
-        fake = FakeSensors(ctx, node.name, node.neighbours)
-        ex.add_node(fake.node)
-        assert spin_until(ex, lambda: fake.node.count_subscribers("/clock") > 0)
+        node, fake = controller_and_fake(ctx, ex)
         far = dict(REL, auv2=(0.0, 1.6, 0.0))          # d* = 1: 0.6 m too long, late in the mission
         t_ns = node.mission_start_ns + 60_000_000_000
         give_up = node.spec.funnel.give_up_after_s
@@ -276,10 +276,7 @@ def test_an_edge_outside_its_funnel_too_long_is_named_given_up_in_the_status():
 
 def test_in_real_time_each_imu_sample_triggers_a_step_at_its_stamp_and_the_timer_covers_a_silent_imu():
     with ros_context() as (ctx, ex, _):
-        node = make_controller(ctx, ex, trigger="imu")
-        fake = FakeSensors(ctx, node.name, node.neighbours)
-        ex.add_node(fake.node)
-        assert spin_until(ex, lambda: fake.node.count_subscribers("/clock") > 0)
+        node, fake = controller_and_fake(ctx, ex, trigger="imu")
         sent: list[WrenchStamped] = []
         node.thrust_pub.publish = sent.append
         nb, on_dvl, on_imu, on_p = _direct(node)
@@ -316,10 +313,7 @@ def test_in_real_time_each_imu_sample_triggers_a_step_at_its_stamp_and_the_timer
 
 def test_lockstep_controller_waits_for_every_announced_message_whatever_the_order():
     with ros_context() as (ctx, ex, _):
-        node = make_controller(ctx, ex, lockstep=True)
-        fake = FakeSensors(ctx, node.name, node.neighbours)
-        ex.add_node(fake.node)
-        assert spin_until(ex, lambda: fake.manifest.get_subscription_count() > 0 and fake.dvl.get_subscription_count() > 0)
+        node, fake = controller_and_fake(ctx, ex, lockstep=True)
         ns = node.mission_start_ns
         # Announce a step whose messages are still to come: no command yet.
         fake.sent = {fake.tp.neighbour(o): 1 for o in node.neighbours}
