@@ -28,6 +28,39 @@ COMMON_INTERFACES = {"actionlib_msgs", "builtin_interfaces", "diagnostic_msgs", 
                      "stereo_msgs", "trajectory_msgs", "visualization_msgs", "unique_identifier_msgs"}
 
 
+class _Writes:
+    """Bag writes in progress, and a stop signal held until they finish (see :func:`deferring_handler`)."""
+
+    active = 0
+    held: tuple | None = None
+
+    @classmethod
+    def begin(cls) -> None:
+        cls.active += 1
+
+    @classmethod
+    def end(cls) -> None:
+        cls.active -= 1
+        if cls.held is not None and not cls.active:
+            (handler, signum, frame), cls.held = cls.held, None
+            handler(signum, frame)
+
+
+def deferring_handler(handler):
+    """``handler`` (a signal handler that raises, e.g. KeyboardInterrupt) as one that never cuts a bag write.
+
+    A Ctrl-C raised in the middle of a write (the recorder's callback) can land while the writer
+    compresses and flushes a chunk; that chunk's messages are then counted in the metadata but never
+    reach the file. A signal arriving during a write or a close is held and handled when it returns.
+    """
+    def deferred(signum, frame):
+        if _Writes.active:
+            _Writes.held = (handler, signum, frame)
+            return
+        handler(signum, frame)
+    return deferred
+
+
 def qos_dict(history: str = "keep_last", depth: int = 10, reliability: str = "reliable",
              durability: str = "volatile") -> Qos:
     """A rosbags Qos record (deadline, lifespan, lease: unset)."""
@@ -81,13 +114,21 @@ class BagWriter:
         self.counts[topic] = 0
 
     def write(self, topic: str, log_ns: int, data: bytes) -> None:
-        self._writer.write(self._conns[topic], int(log_ns), data)
-        self.counts[topic] += 1
+        _Writes.begin()
+        try:
+            self._writer.write(self._conns[topic], int(log_ns), data)
+            self.counts[topic] += 1
+        finally:
+            _Writes.end()
 
     def close(self) -> None:
         if self._open:
             self._open = False
-            self._writer.close()
+            _Writes.begin()
+            try:
+                self._writer.close()
+            finally:
+                _Writes.end()
 
 
 # ----------------------------------------------------------------------------- reading

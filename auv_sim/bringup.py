@@ -401,9 +401,12 @@ def main(args: list[str] | None = None) -> int:
         stop["signal"] = signum
         raise KeyboardInterrupt
 
-    # Ctrl-C and SIGTERM are ours (the rclpy contexts here install no handlers): stop every child, always.
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    from auv_sim.bagio import deferring_handler
+
+    # Ctrl-C and SIGTERM are ours (the rclpy contexts here install no handlers): stop every child, always;
+    # held while the recorder writes to the bag, so a stop never cuts a chunk in half.
+    signal.signal(signal.SIGTERM, deferring_handler(on_signal))
+    signal.signal(signal.SIGINT, deferring_handler(on_signal))
     try:
         if ns.rate <= 0:
             raise ConfigError(f"--rate {ns.rate}: the real-time factor must be > 0")
