@@ -54,7 +54,8 @@ from auv_formation.performance import check_funnel_spec
 from auv_formation.params import (controller_from_section, controller_parameter_defaults, trajectory_from_section,
                                   trajectory_parameter_defaults, unflatten)
 from auv_formation.ros import (COMMAND_QOS, RECORD_QOS, SENSOR_QOS, SENSOR_QOS_BEST_EFFORT, WORLD_FRAME, Topics,
-                               body_frame, finite, pressure_to_depth, quaternion_to_yaw, to_ns, to_time)
+                               body_frame, finite, make_executor, pressure_to_depth, quaternion_to_yaw, spin, to_ns,
+                               to_time)
 
 #: Node parameters besides the controller and trajectory schema: name -> (default, description).
 NODE_PARAMETERS = {
@@ -99,6 +100,10 @@ class FormationControllerNode(Node):
         self.steps = 0
         self._last_ref = None
         self._status_count = 0
+        # The status message and its key-value pairs are built once and refilled each step (publish copies).
+        self._status_kv: dict[str, KeyValue] = {}
+        self._status_msg = (DiagnosticArray(), DiagnosticStatus(name=f"{self.name}/formation", hardware_id=self.name))
+        self._status_msg[0].status = [self._status_msg[1]]
         self._thrust_count = 0
         self._static_every = max(1, int(round(self.spec.rate_hz)))
         self._received: dict[str, int] = {}
@@ -438,11 +443,18 @@ class FormationControllerNode(Node):
             note = funnel_note
         elif st is not None:
             note = f"{note}; {funnel_note}"
-        status = DiagnosticStatus(level=level, name=f"{self.name}/formation", message=note, hardware_id=self.name,
-                                  values=[KeyValue(key=k, value=_text(v)) for k, v in values])
-        arr = DiagnosticArray()
+        kv = self._status_kv
+        out = []
+        for k, v in values:
+            item = kv.get(k)
+            if item is None:
+                item = kv[k] = KeyValue(key=k)
+            item.value = _text(v)
+            out.append(item)
+        arr, status = self._status_msg
+        status.level, status.message = level, note
+        status.values = out
         arr.header.stamp = stamp
-        arr.status = [status]
         return arr
 
 
@@ -465,12 +477,14 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args if args is not None else sys.argv)
     try:
         node = FormationControllerNode()
+        ex = make_executor(node.context)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        ex.add_node(node)
+        spin(ex, node.context)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:

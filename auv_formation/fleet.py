@@ -19,6 +19,7 @@ from rclpy.utilities import remove_ros_args
 
 from auv_formation.controller import FormationControllerNode
 from auv_formation.errors import ConfigError
+from auv_formation.ros import make_executor, spin
 
 
 def main(args: list[str] | None = None) -> int:
@@ -31,17 +32,17 @@ def main(args: list[str] | None = None) -> int:
     try:
         for name in ns.vehicles:
             nodes.append(FormationControllerNode(namespace=f"/{name}"))
+        ex = make_executor()
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()
         return 2
-    ex = rclpy.executors.SingleThreadedExecutor()
     for n in nodes:
         ex.add_node(n)
     try:
-        ex.spin()
+        spin(ex, nodes[0].context)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:

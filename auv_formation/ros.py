@@ -10,12 +10,15 @@ record and replay every topic.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from auv_formation.errors import ConfigError
 from auv_formation.estimation import GRAVITY
 
 WORLD_FRAME = "map_ned"
@@ -35,6 +38,38 @@ RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=
 #: /clock as the simulator offers it (a reliable publisher matches rclpy's best-effort clock subscription).
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+
+EXECUTOR_ENV = "AUV_EXECUTOR"
+"""Environment variable choosing the executor of every process of the suite: ``events`` (default) or ``single``."""
+
+
+def make_executor(context=None):
+    """The executor the suite's processes spin (controllers, fleet, simulator, bringup, recorder).
+
+    ``events`` (the default): rclpy's EventsExecutor (``rclpy.experimental``, C++ event queue). It does
+    not rebuild a wait set per callback, which the SingleThreadedExecutor does at ~0.1 ms a time; on the
+    2-core reference machine it takes the 5-vehicle lockstep bringup from 1.4x to 2.1x real time.
+    ``AUV_EXECUTOR=single`` falls back to ``SingleThreadedExecutor``. Spin either with :func:`spin`.
+    """
+    kind = os.environ.get(EXECUTOR_ENV, "events").strip().lower() or "events"
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    raise ConfigError(f"{EXECUTOR_ENV}={kind!r}: must be 'events' (rclpy's EventsExecutor, the default) or "
+                      f"'single' (SingleThreadedExecutor)")
+
+
+def spin(executor, context) -> None:
+    """Run callbacks until ``context`` shuts down (Ctrl-C, ``rclpy.shutdown``).
+
+    A blocking ``spin_once`` loop rather than ``executor.spin()``: the EventsExecutor's own ``spin()``
+    ran no callbacks in this Jazzy build (rclpy 7.1), while ``spin_once`` works with both executors.
+    """
+    while context.ok():
+        executor.spin_once(timeout_sec=0.5)
+
 
 def quiet_publisher() -> PublisherEventCallbacks:
     """No QoS-event handlers on a publisher.

@@ -189,9 +189,9 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
     """Launch, fly, collect (and record into ``bag_path``); returns the metrics (also in ``out/metrics.json``)."""
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from auv_formation.ros import make_executor
     from auv_sim.bagio import BagWriter
     from auv_sim.live import MonitorNode
     from auv_sim.metrics import compute_metrics
@@ -217,7 +217,7 @@ def run_mission(sc: Scenario, out: Path, domain: int, realtime: bool = False, ra
     ctx = Context()
     rclpy.init(args=[], context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     monitor = MonitorNode(sc.n, context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = make_executor(ctx)
     ex.add_node(monitor)
     bag = recorder = None
     if bag_path is not None:

@@ -28,9 +28,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from auv_formation.errors import BagError
-from auv_formation.ros import to_ns
-from auv_sim.bagio import BagWriter, qos_dict
+from auv_formation.errors import BagError, ConfigError
+from auv_formation.ros import make_executor, to_ns
+from auv_sim.bagio import BagWriter, deferring_handler, qos_dict
 
 
 def _name(enum_value) -> str:
@@ -206,20 +206,29 @@ def main(args: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     rclpy.init(args=ros_args)
+    try:
+        ex = make_executor()
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
 
     def on_term(signum, frame):
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGTERM, on_term)
+    # Ctrl-C and SIGTERM stop the recording, but never in the middle of a bag write.
+    signal.signal(signal.SIGTERM, deferring_handler(on_term))
+    signal.signal(signal.SIGINT, deferring_handler(on_term))
     bag.open()
     node = None
     try:
         node = RecorderNode(bag, only=set(ns.topics) if ns.topics else None, exclude=tuple(ns.exclude),
                             sim_time=not ns.wall_time)
         print(f"recording into {out} (Ctrl-C to stop)", flush=True)
+        ex.add_node(node)
         end = time.monotonic() + ns.duration if ns.duration else None
         while rclpy.ok() and (end is None or time.monotonic() < end):
-            rclpy.spin_once(node, timeout_sec=0.1)
+            ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass                                    # Ctrl-C (rclpy's handler may shut the context down first)
     finally:

@@ -46,7 +46,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_formation.errors import ConfigError, FormationError
 from auv_formation.ros import (CLOCK_QOS, COMMAND_QOS, CURRENT_TOPIC, MARKERS_TOPIC, RECORD_QOS, SENSOR_QOS,
-                               SIM_STATUS_TOPIC, WORLD_FRAME, Topics, body_frame, depth_to_pressure, finite, quiet_publisher,
+                               SIM_STATUS_TOPIC, WORLD_FRAME, Topics, body_frame, depth_to_pressure, finite, make_executor,
+                               quiet_publisher,
                                to_ns, to_time, vehicle_name, yaw_to_quaternion)
 from auv_sim.current import OceanCurrent
 from auv_sim.model import U, PlantArrays, dynamics_accel, ground_velocity, integrate, relative_velocity
@@ -126,6 +127,7 @@ class SimulatorNode(Node):
         self.cmd_stamp = np.full(sc.n, -1, dtype=np.int64)
         self.bad_commands = 0
         self.published: dict[str, int] = {}
+        self._topic_names: dict = {}
         self.latencies_s: list[float] = []
         self._sent_wall: dict[int, float] = {}
         self._future: Future | None = None
@@ -184,7 +186,10 @@ class SimulatorNode(Node):
         """Publish and count; with ``sent``, also remember it (a vehicle's sensor messages of this step,
         which :meth:`resend` sends again)."""
         pub.publish(msg)
-        self.published[pub.topic_name] = self.published.get(pub.topic_name, 0) + 1
+        topic = self._topic_names.get(pub)
+        if topic is None:                       # (Publisher.topic_name asks rcl each time: ~4 us)
+            topic = self._topic_names[pub] = pub.topic_name
+        self.published[topic] = self.published.get(topic, 0) + 1
         if sent is not None:
             sent.append((pub, msg))
 
@@ -623,7 +628,7 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         node = SimulatorNode()
-        ex = rclpy.executors.SingleThreadedExecutor()
+        ex = make_executor(node.context)
         ex.add_node(node)
         wait_for_graph(ex, node)
         node.publish_status(note="started")

@@ -7,20 +7,21 @@ from contextlib import contextmanager
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from auv_formation.params import flatten
+from auv_formation.ros import make_executor
 from auv_sim.bringup import acquire_domain
 
 
 @contextmanager
 def ros_context():
-    """(context, executor, domain) on a domain no other test or bringup on this machine is using."""
+    """(context, executor, domain) on a domain no other test or bringup on this machine is using; the
+    executor is the one the suite's processes spin (:func:`auv_formation.ros.make_executor`)."""
     lock = acquire_domain()
     ctx = Context()
     rclpy.init(args=[], context=ctx, domain_id=lock.domain)
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = make_executor(ctx)
     try:
         yield ctx, ex, lock.domain
     finally:

@@ -98,14 +98,15 @@ def make_controller(ctx, ex, lockstep=False, extra=None, trigger="timer"):
 
 def controller_and_fake(ctx, ex, **kw):
     """FOLLOWER's controller (``make_controller`` keywords) and a :class:`FakeSensors` for it, connected:
-    its /clock and DVL subscriptions (and, in lockstep, the manifest's) matched."""
+    every fake sensor topic, /clock (and, in lockstep, the manifest) matched to the controller."""
     node = make_controller(ctx, ex, **kw)
     fake = FakeSensors(ctx, node.name, node.neighbours)
     ex.add_node(fake.node)
 
+    pubs = [fake.clock, fake.dvl, fake.imu, fake.pressure, *fake.nb.values()] + ([fake.manifest] if kw.get("lockstep") else [])
+
     def connected() -> bool:
-        ok = fake.node.count_subscribers("/clock") > 0 and fake.dvl.get_subscription_count() > 0
-        return ok and (not kw.get("lockstep") or fake.manifest.get_subscription_count() > 0)
+        return all(p.get_subscription_count() > 0 for p in pubs)
 
     assert spin_until(ex, connected)
     return node, fake
@@ -156,9 +157,13 @@ def test_controller_computes_the_core_law_from_its_own_sensor_topics():
 def test_controller_rejects_wrong_frames_and_non_finite_values_and_counts_them():
     with ros_context() as (ctx, ex, _):
         node, fake = controller_and_fake(ctx, ex)
-        fake.publish(node.mission_start_ns, REL, frame="map_ned")           # 3 neighbour messages in the wrong frame
-        fake.publish(node.mission_start_ns, {"auv0": (math.nan, 0.0, 0.0)})  # one NaN
-        assert spin_until(ex, lambda: node.rejected >= 4)
+        fake.publish(node.mission_start_ns, REL, frame="map_ned")  # 3 neighbour messages in the wrong frame (+ dvl, imu, pressure)
+        nan = PointStamped()
+        nan.header.stamp, nan.header.frame_id = to_time(node.mission_start_ns), node.frame
+        nan.point.x = math.nan
+        fake._pub(fake.nb["auv0"], nan)                               # one NaN
+        # Wait for all 7 messages, whatever order the executor takes them in.
+        assert spin_until(ex, lambda: sum(node._received.values()) == 7)
         assert node.rejected == 4
         assert node.conditioner.rejected["frame"] == 3 and node.conditioner.rejected["non_finite"] == 1
         assert np.isinf(node.conditioner.t_rel).all()            # nothing was accepted
