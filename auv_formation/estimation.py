@@ -62,6 +62,26 @@ ACCEL_HISTORY = 32
 REASONS = ("non_finite", "out_of_order", "future", "frame", "implausible")
 
 
+# Small-array helpers: a controller node runs the conditioner for one vehicle on every message, where
+# NumPy's per-call overhead is the cost (np.clip ~5 us, np.broadcast_to ~7 us, np.roll ~18 us, a bool
+# .sum() ~3 us, against ~1 us for the ufuncs below). Same results, NaN propagating as np.clip does.
+def _clip(x, lo: float, hi: float | None = None) -> np.ndarray:
+    """np.clip(x, lo, hi) for floats (hi None: no upper bound)."""
+    x = np.maximum(x, lo)
+    return x if hi is None else np.minimum(x, hi)
+
+
+def _stamps(stamp, mask) -> np.ndarray:
+    """``stamp`` as a float array shaped like ``mask`` (one stamp may serve every row)."""
+    stamp = np.asarray(stamp, dtype=float)
+    shape = np.shape(mask)
+    return stamp if stamp.shape == shape else np.broadcast_to(stamp, shape)
+
+
+def _count(mask) -> int:
+    return int(np.count_nonzero(mask))
+
+
 @dataclass
 class Health:
     """Which streams were usable at the last :meth:`MeasurementConditioner.measurements` call."""
@@ -124,17 +144,17 @@ class MeasurementConditioner:
                 now: float) -> np.ndarray:
         """Rows of ``mask`` that pass the checks (counting those that do not)."""
         mask = np.asarray(mask, dtype=bool)
-        if not mask.any():
+        if not np.count_nonzero(mask):
             return mask
         vals = values.reshape(mask.shape + (-1,)) if values.ndim > mask.ndim else values[..., None]
         finite = np.isfinite(vals).all(axis=-1) & np.isfinite(stamp)
         bad = mask & ~finite
-        self.rejected["non_finite"] += int(bad.sum())
+        self.rejected["non_finite"] += _count(bad)
         ok = mask & finite
         old = ok & (stamp <= last)
-        self.rejected["out_of_order"] += int(old.sum())
+        self.rejected["out_of_order"] += _count(old)
         future = ok & (stamp > now + self.spec.max_future_s)
-        self.rejected["future"] += int(future.sum())
+        self.rejected["future"] += _count(future)
         return ok & ~old & ~future
 
     def _heading_at(self, stamp: np.ndarray, per_half_edge: bool = True) -> np.ndarray:
@@ -143,7 +163,7 @@ class MeasurementConditioner:
         rows = self.owner if per_half_edge else slice(None)
         t_imu = self.t_imu[..., rows]
         dt = np.where(np.isfinite(t_imu), stamp - t_imu, 0.0)
-        return self.heading[..., rows] + self.nu[..., rows, 3] * np.clip(dt, -1.0, 1.0)
+        return self.heading[..., rows] + self.nu[..., rows, 3] * _clip(dt, -1.0, 1.0)
 
     def _own_velocity(self, heading: np.ndarray | None = None) -> np.ndarray:
         """Own velocity over ground (..., n, 3) [m/s, compass axes] from the held DVL and heading."""
@@ -154,12 +174,12 @@ class MeasurementConditioner:
     def submit_neighbours(self, mask, rel_body, stamp, now: float) -> None:
         """Relative positions (..., H, 3) [m, body frame of the owner] acquired at ``stamp`` (..., H) [s]."""
         rel_body = np.asarray(rel_body, dtype=float)
-        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        stamp = _stamps(stamp, mask)
         if self.spec.filter:
             # Compass axes need the owner's heading: wait for its first IMU sample.
             mask = np.asarray(mask, dtype=bool) & np.isfinite(self.t_imu[..., self.owner])
         ok = self._accept(mask, rel_body, stamp, self.t_rel, now)
-        if not ok.any():
+        if not np.count_nonzero(ok):
             return
         # The distance law uses the latest measurement itself (a smoothing filter's lag destabilises the
         # formation's fast modes); the alpha-beta filter estimates the relative velocity only.
@@ -171,7 +191,7 @@ class MeasurementConditioner:
             q = z + self.dr[..., self.owner, :] + own_v * lag[..., None]  # the neighbour, in the DR frame
             fresh = ok & ~np.isfinite(self.t_rel_update)
             dt = np.where(np.isfinite(self.t_rel_update), stamp - self.t_rel_update, 0.0)
-            dt = np.clip(dt, 0.0, self.spec.max_prediction_s)
+            dt = _clip(dt, 0.0, self.spec.max_prediction_s)
             pred = self.q_est + self.w_est * dt[..., None]
             resid = q - pred
             a, b = self.spec.alpha, self.spec.beta
@@ -188,9 +208,9 @@ class MeasurementConditioner:
     def submit_dvl(self, mask, velocity, stamp, now: float) -> None:
         """Body velocity over ground (..., n, 3) [m/s, FRD] at ``stamp`` [s]."""
         velocity = np.asarray(velocity, dtype=float)
-        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        stamp = _stamps(stamp, mask)
         ok = self._accept(mask, velocity, stamp, self.t_dvl, now)
-        if ok.any():
+        if np.count_nonzero(ok):
             self.nu[..., :3] = np.where(ok[..., None], velocity, self.nu[..., :3])
             self.t_dvl = np.where(ok, stamp, self.t_dvl)
             if self.spec.dvl_imu:
@@ -201,10 +221,13 @@ class MeasurementConditioner:
     def submit_imu(self, mask, heading, yaw_rate, stamp, now: float, force=None) -> None:
         """Heading psi (..., n) [rad] and yaw rate (..., n) [rad/s] at ``stamp`` [s], and optionally the
         accelerometer's specific force (..., n, 3) [m/s^2, body FRD; -9.81 on z at rest; NaN: none]."""
-        both = np.stack([np.asarray(heading, dtype=float), np.asarray(yaw_rate, dtype=float)], axis=-1)
-        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        heading = np.asarray(heading, dtype=float)
+        both = np.empty(heading.shape + (2,))
+        both[..., 0] = heading
+        both[..., 1] = yaw_rate
+        stamp = _stamps(stamp, mask)
         ok = self._accept(mask, both, stamp, self.t_imu, now)
-        if ok.any():
+        if np.count_nonzero(ok):
             self.heading = np.where(ok, both[..., 0], self.heading)
             self.nu[..., 3] = np.where(ok, both[..., 1], self.nu[..., 3])
             self.t_imu = np.where(ok, stamp, self.t_imu)
@@ -213,15 +236,15 @@ class MeasurementConditioner:
                 good = ok & np.isfinite(f).all(axis=-1)
                 # A level accelerometer reads about -g on its down axis; anything else (e.g. an all-zero
                 # placeholder) would integrate into nonsense: not used, counted.
-                plausible = np.abs(np.nan_to_num(f[..., 2], nan=0.0) + GRAVITY) < 3.0
-                self.rejected["implausible"] += int((good & ~plausible).sum())
+                plausible = np.abs(f[..., 2] + GRAVITY) < 3.0          # (NaN: not plausible, and not good)
+                self.rejected["implausible"] += _count(good & ~plausible)
                 good &= plausible
-                if good.any():
+                if np.count_nonzero(good):
                     a = f.copy()
                     a[..., 2] += GRAVITY
                     a = rotate(np.ascontiguousarray(a), phasor(both[..., 0]))
-                    self.acc_t = np.roll(self.acc_t, -1, axis=0)
-                    self.acc_w = np.roll(self.acc_w, -1, axis=0)
+                    self.acc_t[:-1] = self.acc_t[1:]             # drop the oldest sample (in place)
+                    self.acc_w[:-1] = self.acc_w[1:]
                     self.acc_t[-1] = np.where(good, stamp, -np.inf)
                     self.acc_w[-1] = np.where(good[..., None], a, 0.0)
                     self._have_acc = True
@@ -237,7 +260,7 @@ class MeasurementConditioner:
         t0 = self.t_dvl
         start = np.maximum(ts, t0)
         end = np.minimum(nxt, t)
-        dur = np.where(valid, np.clip(end - start, 0.0, None), 0.0)
+        dur = np.where(valid, _clip(end - start, 0.0), 0.0)
         # The DVL stamp must be covered: some valid sample at or before it, within the history.
         covered = (valid & (ts <= t0)).any(axis=0) & np.isfinite(t0)
         dv = (self.acc_w * dur[..., None]).sum(axis=0)
@@ -248,18 +271,18 @@ class MeasurementConditioner:
     def submit_depth(self, mask, depth, stamp, now: float) -> None:
         """Depth (..., n) [m] at ``stamp`` [s]."""
         depth = np.asarray(depth, dtype=float)
-        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        stamp = _stamps(stamp, mask)
         ok = self._accept(mask, depth, stamp, self.t_depth, now)
-        if ok.any():
+        if np.count_nonzero(ok):
             self.depth = np.where(ok, depth, self.depth)
             self.t_depth = np.where(ok, stamp, self.t_depth)
 
     def submit_usbl(self, mask, position, stamp, now: float) -> None:
         """Absolute position (..., n, 3) [m, NED] at ``stamp`` [s]."""
         position = np.asarray(position, dtype=float)
-        stamp = np.broadcast_to(np.asarray(stamp, dtype=float), np.shape(mask))
+        stamp = _stamps(stamp, mask)
         ok = self._accept(mask, position, stamp, self.t_usbl, now)
-        if ok.any():
+        if np.count_nonzero(ok):
             self.position = np.where(ok[..., None], position, self.position)
             self.t_usbl = np.where(ok, stamp, self.t_usbl)
 
@@ -272,7 +295,7 @@ class MeasurementConditioner:
         age_imu = t - self.t_imu
         imu_ok = age_imu <= s.imu_timeout_s
         # Heading now: the last heading advanced by the gyro over its age (bounded by the timeout).
-        heading = self.heading + self.nu[..., 3] * np.clip(np.where(imu_ok, age_imu, 0.0), 0.0, s.imu_timeout_s)
+        heading = self.heading + self.nu[..., 3] * _clip(np.where(imu_ok, age_imu, 0.0), 0.0, s.imu_timeout_s)
         if s.filter:
             # Dead-reckon the own position to t (compass axes) with the held DVL and heading.
             own_v = self._own_velocity(heading)
@@ -281,7 +304,7 @@ class MeasurementConditioner:
             self.t_dr = t
             # Latency compensation: the latest measurement, moved to compass axes with the heading of its
             # stamp, advanced by the estimated relative velocity over its age, back to today's body frame.
-            age = np.clip(np.where(np.isfinite(self.t_rel), t - self.t_rel, 0.0), 0.0, s.max_prediction_s)
+            age = _clip(np.where(np.isfinite(self.t_rel), t - self.t_rel, 0.0), 0.0, s.max_prediction_s)
             if s.smooth:
                 compass = self.q_est + self.w_est * age[..., None] - self.dr[..., self.owner, :]
             else:
@@ -295,11 +318,11 @@ class MeasurementConditioner:
         usbl_ok = age_usbl <= s.usbl_timeout_s
         # Dead-reckon the USBL position to now with the DVL (the fix is slow and late).
         position = self.position.copy()
-        if usbl_ok.any():
+        if np.count_nonzero(usbl_ok):
             c, sn = np.cos(heading), np.sin(heading)
             v = self.nu[..., :3]
             world = np.stack([c * v[..., 0] - sn * v[..., 1], sn * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
-            position = position + world * np.clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)[..., None]
+            position = position + world * _clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)[..., None]
         nbr_v = np.where(nb_ok[..., None], self.w_est, 0.0) if s.filter else None
         nu = self.nu.copy()
         late = t - self.t_dvl > 1e-9                         # a DVL sample of this very instant is used as is
