@@ -32,6 +32,7 @@ arrived (deterministic runs, see ``auv_sim.simulator``).
 
 from __future__ import annotations
 
+import copy
 import math
 import sys
 
@@ -70,6 +71,9 @@ NODE_PARAMETERS = {
     "trigger": ("imu", "not lockstep: compute when an IMU sample arrives (imu; at most rate_hz, the timer is "
                 "the watchdog when the IMU is late or silent) or on the rate_hz timer alone (timer)"),
     "sensor_qos": ("reliable", "reliable | best_effort (match best-effort sensor drivers)"),
+    "sensor_queue_depth": (0, "messages kept per sensor topic until the node takes them; 0: 100 in lockstep "
+                              "(every message counts), 2 otherwise (a controller that falls behind acts on its "
+                              "newest samples instead of working through a backlog)"),
 }
 
 
@@ -110,7 +114,8 @@ class FormationControllerNode(Node):
         self._pending: tuple[int, dict[str, int]] | None = None
         self._manifest_offset: dict[str, int] | None = None
         """Lockstep: messages announced before this node subscribed, per topic (set by the first manifest)."""
-        qos = SENSOR_QOS if cfg["sensor_qos"] == "reliable" else SENSOR_QOS_BEST_EFFORT
+        qos = copy.copy(SENSOR_QOS if cfg["sensor_qos"] == "reliable" else SENSOR_QOS_BEST_EFFORT)
+        qos.depth = cfg["sensor_queue_depth"] or (SENSOR_QOS.depth if cfg["lockstep"] else 2)
         self.thrust_pub = self.create_publisher(WrenchStamped, self.topics.thrust, COMMAND_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, self.topics.status, RECORD_QOS)
         for idx, other in enumerate(self.neighbours):
@@ -197,13 +202,17 @@ class FormationControllerNode(Node):
         qos = self._value("sensor_qos")
         if qos not in ("reliable", "best_effort"):
             raise ConfigError(f"{name}: sensor_qos = {qos!r}: must be 'reliable' or 'best_effort'")
+        depth = self._value("sensor_queue_depth")
+        if not isinstance(depth, int) or isinstance(depth, bool) or depth < 0:
+            raise ConfigError(f"{name}: sensor_queue_depth = {depth!r}: must be an integer >= 0 (0: automatic)")
         trigger = self._value("trigger")
         if trigger not in ("imu", "timer"):
             raise ConfigError(f"{name}: trigger = {trigger!r}: must be 'imu' (compute on each IMU sample) "
                               f"or 'timer' (on the rate_hz timer)")
         return {"spec": spec, "trajectory": traj, "vehicle": name, "neighbours": neighbours, "d_star": d_star,
                 "leader": bool(self._value("leader")), "upstream": upstream, "mission_start_s": float(self._value("mission_start_s")),
-                "lockstep": bool(self._value("lockstep")), "sensor_qos": qos, "trigger": trigger}
+                "lockstep": bool(self._value("lockstep")), "sensor_qos": qos, "trigger": trigger,
+                "sensor_queue_depth": depth}
 
     def _reference(self, t: float):
         p, v, _ = self.trajectory.sample(t)

@@ -334,11 +334,26 @@ def test_lockstep_controller_waits_for_every_announced_message_whatever_the_orde
         np.testing.assert_allclose(got, expected_tau(node, 0.0, REL, (0, 0, 0, 0), 0.0, 10.0)[:2], rtol=1e-9)
 
 
+def _sensor_depths(node) -> set[int]:
+    own = {node.topics.dvl, node.topics.imu, node.topics.pressure, *map(node.topics.neighbour, node.neighbours)}
+    return {sub.qos_profile.depth for sub in node.subscriptions if sub.topic_name in own}
+
+
+def test_sensor_queues_keep_every_message_in_lockstep_and_only_the_newest_in_real_time():
+    with ros_context() as (ctx, ex, _):
+        assert _sensor_depths(make_controller(ctx, ex, lockstep=True)) == {100}
+    with ros_context() as (ctx, ex, _):
+        assert _sensor_depths(make_controller(ctx, ex)) == {2}
+    with ros_context() as (ctx, ex, _):
+        assert _sensor_depths(make_controller(ctx, ex, extra={"sensor_queue_depth": 7})) == {7}
+
+
 @pytest.mark.parametrize("extra, message", [
     ({"neighbours": ["auv0", "auv2"]}, "desired_distances_m has 3 values for 2 neighbours"),
     ({"gains.k_E": -1.0}, "gains.k_E = -1: must be > 0"),
     ({"gains.k_E": "big"}, "gains.k_E: must be a number"),
     ({"sensor_qos": "fast"}, "sensor_qos = 'fast'"),
+    ({"sensor_queue_depth": -1}, "sensor_queue_depth = -1: must be an integer >= 0"),
     ({"trajectory.kind": "spiral"}, "trajectory.kind: 'spiral' is not one of"),
 ])
 def test_bad_parameters_are_refused_with_the_field(extra, message):
