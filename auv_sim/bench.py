@@ -5,7 +5,8 @@
 Measures, in one run:
 
 * the study's real-time factor for 5 (the paper's square), 25 and 100 vehicles (triangular lattices,
-  ``formation: {kind: lattice}``), control and physics at 25 Hz;
+  ``formation: {kind: lattice}``), control and physics at 100 Hz (the speed targets' rate), and for
+  5 vehicles also at the mission config's 25 Hz;
 * the batch throughput (vehicle-seconds simulated per wall second) for 100 runs of 5 vehicles;
 * the controller's cost per vehicle per step, per fleet size, and the fitted exponent of the cost per
   step against the number of edges (1 = linear);
@@ -41,19 +42,27 @@ TARGETS = {"study_rtf_5": 1000.0, "study_rtf_100": 100.0, "batch_vehicle_s_per_s
            "ros_lockstep_rtf_5": 3.0, "realtime_latency_p99_ms": 5.0}
 
 
-def scenario(n: int, duration: float) -> Scenario:
+#: Control and physics rate of the speed targets' study figures [Hz] (the mission config runs 25 Hz).
+TARGET_RATE_HZ = 100.0
+
+
+def scenario(n: int, duration: float, rate_hz: float | None = None) -> Scenario:
+    """The default mission for ``n`` vehicles (a lattice unless 5); ``rate_hz`` sets control and physics."""
     over: dict = {"duration_s": duration}
     if n != 5:
         over["fleet"] = {"vehicles": n, "formation": {"kind": "lattice", "spacing_m": 1.5}, "edges": None}
+    if rate_hz is not None:
+        over["controller"] = {"rate_hz": rate_hz}
+        over["physics_rate_hz"] = rate_hz
     return load_scenario(None, over)
 
 
-def study_rtf(n: int, duration: float) -> dict:
-    sc = scenario(n, duration)
+def study_rtf(n: int, duration: float, rate_hz: float = TARGET_RATE_HZ) -> dict:
+    sc = scenario(n, duration, rate_hz)
     sim = Simulation(sc)
     log = sim.run()
-    return {"vehicles": n, "edges": sc.formation.graph.m, "sim_s": duration, "wall_s": log.wall_time,
-            "rtf": duration / log.wall_time}
+    return {"vehicles": n, "edges": sc.formation.graph.m, "rate_hz": sc.controller.rate_hz, "sim_s": duration,
+            "wall_s": log.wall_time, "rtf": duration / log.wall_time}
 
 
 def batch_throughput(runs: int, duration: float) -> dict:
@@ -166,8 +175,9 @@ def main(args: list[str] | None = None) -> int:
         ref_vps = r["reference"]["vehicle_steps_per_s"]
         r["study"] = []
         for n in (5, 25, 100):
-            say(f"study, {n} vehicles ...", file=sys.stderr)
+            say(f"study, {n} vehicles at {TARGET_RATE_HZ:g} Hz ...", file=sys.stderr)
             r["study"].append(study_rtf(n, ns.duration))
+        r["study_config_rate"] = study_rtf(5, ns.duration, rate_hz=None)
         say("batch, 100 runs x 5 vehicles ...", file=sys.stderr)
         r["batch"] = batch_throughput(100, ns.duration)
         r["controller"] = [controller_cost(n) for n in (5, 25, 100)]
@@ -180,14 +190,14 @@ def main(args: list[str] | None = None) -> int:
             r["ros"] = ros_figures(ns.duration)
 
         lines = ["figure                                           value          vs reference   vs target"]
-        h = 1.0 / 25.0
-        for s in r["study"]:
-            vps = s["rtf"] * s["vehicles"] / h
-            key = {5: "study_rtf_5", 100: "study_rtf_100"}.get(s["vehicles"])
-            lines.append(f"study RTF, {s['vehicles']:3d} vehicles ({s['edges']:3d} edges)       {s['rtf']:10.1f}x   "
-                         f"{vps / ref_vps:8.1f}x   " + (_vs(s["rtf"], TARGETS[key]) if key else ""))
+        h = 1.0 / 25.0          # the batch and the reference loop step at the config's 25 Hz
+        for s in r["study"] + [r["study_config_rate"]]:
+            vps = s["rtf"] * s["vehicles"] * s["rate_hz"]      # vehicle-steps per wall second
+            key = {5: "study_rtf_5", 100: "study_rtf_100"}.get(s["vehicles"]) if s is not r["study_config_rate"] else None
+            lines.append(f"study RTF, {s['vehicles']:3d} vehicles ({s['edges']:3d} edges) {s['rate_hz']:3.0f} Hz"
+                         f" {s['rtf']:10.1f}x   {vps / ref_vps:8.1f}x   " + (_vs(s["rtf"], TARGETS[key]) if key else ""))
         b = r["batch"]
-        lines.append(f"batch, 100 runs x 5 vehicles [vehicle-s/s]      {b['vehicle_s_per_s']:10.0f}    "
+        lines.append(f"batch, 100 runs x 5 vehicles, 25 Hz [veh-s/s]  {b['vehicle_s_per_s']:10.0f}    "
                      f"{b['vehicle_s_per_s'] / h / ref_vps:8.1f}x   " + _vs(b["vehicle_s_per_s"], TARGETS["batch_vehicle_s_per_s"]))
         for c in r["controller"]:
             lines.append(f"controller, {c['vehicles']:3d} vehicles [us/vehicle-step]     {c['us_per_vehicle_step']:10.2f}")
