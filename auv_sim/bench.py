@@ -188,6 +188,11 @@ def main(args: list[str] | None = None) -> int:
             say("ROS suite: lockstep and real time, 5 vehicles (one process each, and --one-process), "
                 "25 vehicles in real time ...", file=sys.stderr)
             r["ros"] = ros_figures(ns.duration)
+            # Whether the 25-vehicle mission can meet the specification at all, without ROS in the way.
+            from auv_sim.study import run_study
+            m25, _ = run_study(scenario(25, ns.duration))
+            r["study_25_spec"] = {"spec_passed": m25["spec"]["passed"],
+                                  "max_abs_edge_error_after_settle_m": m25["max_abs_edge_error_after_settle_m"]}
 
         lines = ["figure                                           value          vs reference   vs target"]
         h = 1.0 / 25.0          # the batch and the reference loop step at the config's 25 Hz
@@ -223,8 +228,13 @@ def main(args: list[str] | None = None) -> int:
                  f"{e['latency_p50_ms']:6.2f} / {e['latency_p99_ms']:6.2f}")
             line("realtime_25_one_process",
                  lambda e: f"ROS real time, 25 vehicles (--one-process): rate {e['sim_rtf']:6.2f}x, specification "
-                 f"{'met' if e['spec_passed'] else 'not met'}   target rate 1.0 and the specification: "
-                 + ("met" if e["spec_passed"] and e["sim_rtf"] >= 0.99 else "missed"))
+                 f"{'met' if e['spec_passed'] else 'not met'} (max |e| {e['max_abs_edge_error_after_settle_m']:.3f} m, "
+                 f"latency p50 / p99 {e['latency_p50_ms']:.0f} / {e['latency_p99_ms']:.0f} ms)   target rate 1.0 and "
+                 "the specification: " + ("met" if e["spec_passed"] and e["sim_rtf"] >= 0.99 else "missed"))
+            s25 = r["study_25_spec"]
+            lines.append(f"  the same mission in process (study, no ROS): specification "
+                         f"{'met' if s25['spec_passed'] else 'not met'} (max |e| "
+                         f"{s25['max_abs_edge_error_after_settle_m']:.3f} m)")
         print("\n".join(lines))
         write_json(r, ns.out)
         print(f"wrote {ns.out}")

@@ -224,8 +224,9 @@ class SimulatorNode(Node):
             self.cmd_stamp[i] = stamp
             sent = self._sent_wall.get(stamp)
             if sent is not None:
-                # Receipt at the middleware (rmw's received_timestamp, system clock), so the time this node
-                # spends publishing and integrating before it runs the callback is not counted.
+                # Receipt at the middleware (rmw's received_timestamp, system clock) where the executor
+                # passes the message info (SingleThreadedExecutor); the EventsExecutor does not, and then
+                # it is this callback's time, which also counts the simulator's own queueing.
                 received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
                 self.latencies_s.append(((received or time.time_ns()) - sent[i]) * 1e-9)
             fut = self._future
