@@ -14,8 +14,10 @@ Measures, in one run:
   figure as a ratio to it;
 * unless ``--no-ros``: the lockstep ROS suite's real-time factor for 5 vehicles, one process each
   (``python -m auv_sim.bringup``) and all controllers in one (``--one-process``), the command latency
-  (from the simulator publishing a vehicle's sensors to the middleware's receipt of its command) p50 and
-  p99 in real-time mode, both ways, and the rate and specification of 25 vehicles in real time.
+  (from the simulator publishing a vehicle's sensors to the simulator taking its command: the
+  middleware's receipt where the executor reports it, else the callback's time) p50 and p99 in
+  real-time mode, both ways, and the rate and specification of 25 vehicles in real time, next to the
+  same 25-vehicle mission in process.
 
 Prints a table and writes JSON (``--out``, default ``out/bench.json``; ``--json`` also prints it on the
 last line). Targets from the speed issue are printed next to each figure with the factor by which it
