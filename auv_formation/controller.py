@@ -50,13 +50,13 @@ from sensor_msgs.msg import FluidPressure, Imu
 from auv_formation.config import Section
 from auv_formation.control import FormationController
 from auv_formation.estimation import MeasurementConditioner
-from auv_formation.errors import ConfigError
+from auv_formation.errors import ConfigError, MeasurementError
 from auv_formation.performance import check_funnel_spec
 from auv_formation.params import (controller_from_section, controller_parameter_defaults, trajectory_from_section,
                                   trajectory_parameter_defaults, unflatten)
 from auv_formation.ros import (COMMAND_QOS, RECORD_QOS, SENSOR_QOS, SENSOR_QOS_BEST_EFFORT, WORLD_FRAME, Topics,
-                               body_frame, finite, make_executor, pressure_to_depth, quaternion_to_yaw, spin, to_ns,
-                               to_time)
+                               body_frame, finite, make_executor, pose_array_positions, pressure_to_depth,
+                               quaternion_to_yaw, spin, to_ns, to_time)
 
 #: Node parameters besides the controller and trajectory schema: name -> (default, description).
 NODE_PARAMETERS = {
@@ -124,8 +124,9 @@ class FormationControllerNode(Node):
         self.create_subscription(TwistWithCovarianceStamped, self.topics.dvl, self._counted(self.topics.dvl, self._on_dvl), qos)
         self.create_subscription(FluidPressure, self.topics.pressure,
                                  self._counted(self.topics.pressure, self._on_pressure), qos)
+        # Raw: the contacts are read from the CDR bytes (pose_array_positions), 10x cheaper than rclpy's objects.
         self.create_subscription(PoseArray, self.topics.proximity,
-                                 self._counted(self.topics.proximity, self._on_proximity), qos)
+                                 self._counted(self.topics.proximity, self._on_proximity), qos, raw=True)
         if self.is_leader:
             self.create_subscription(PointStamped, self.topics.usbl, self._counted(self.topics.usbl, self._on_usbl), qos)
         # The IMU last: an executor takes ready subscriptions in creation order, so a step the IMU triggers
@@ -296,20 +297,30 @@ class FormationControllerNode(Node):
             self.conditioner.submit_depth(np.array([True]), np.array([depth]), stamp, now)
             self._have["pressure"] = True
 
-    def _on_proximity(self, msg: PoseArray) -> None:
-        """Contacts of the proximity sonar (held until the neighbour timeout); non-finite ones are dropped."""
-        if not self._check_frame(msg, self.frame):
+    def _on_proximity(self, raw: bytes) -> None:
+        """Contacts of the proximity sonar, a serialized PoseArray (held until the neighbour timeout);
+        non-finite ones are dropped, a malformed message is rejected."""
+        try:
+            stamp_ns, frame, pts = pose_array_positions(raw)
+        except MeasurementError as exc:
+            self.conditioner.rejected["malformed"] += 1
+            self.get_logger().warn(f"rejected a proximity message: {exc}", throttle_duration_sec=5.0)
             return
-        stamp, now = self._times(msg)
-        pts = [(p.position.x, p.position.y, p.position.z) for p in msg.poses]
-        good = [q for q in pts if finite(*q)]
-        if len(good) < len(pts):
-            self.conditioner.rejected["non_finite"] += len(pts) - len(good)
-        if not (stamp[0] <= now + self.spec.measurements.max_future_s) or stamp[0] < self._contacts_t:
-            self.conditioner.rejected["future" if stamp[0] > now else "out_of_order"] += 1
+        if frame != self.frame:
+            self.conditioner.rejected["frame"] += 1
+            self.get_logger().warn(f"rejected a message in frame {frame!r}, expected {self.frame!r}",
+                                   throttle_duration_sec=5.0)
             return
-        self._contacts = np.array(good, dtype=float).reshape(-1, 3)
-        self._contacts_t = float(stamp[0])
+        stamp, now = (stamp_ns - self.mission_start_ns) * 1e-9, self._now()
+        good = np.isfinite(pts).all(axis=1)
+        if not good.all():
+            self.conditioner.rejected["non_finite"] += int(np.count_nonzero(~good))
+            pts = pts[good]
+        if not (stamp <= now + self.spec.measurements.max_future_s) or stamp < self._contacts_t:
+            self.conditioner.rejected["future" if stamp > now else "out_of_order"] += 1
+            return
+        self._contacts = pts
+        self._contacts_t = float(stamp)
 
     def _on_usbl(self, msg: PointStamped) -> None:
         if self._check_frame(msg, WORLD_FRAME):

@@ -59,7 +59,7 @@ GRAVITY = 9.80665
 force). The one value of g in the project (also the pressure-depth conversion of :mod:`auv_formation.ros`)."""
 ACCEL_HISTORY = 32
 """IMU samples kept to propagate the DVL (1.3 s at 25 Hz: more than any DVL latency plus period)."""
-REASONS = ("non_finite", "out_of_order", "future", "frame", "implausible")
+REASONS = ("non_finite", "out_of_order", "future", "frame", "implausible", "malformed")
 
 
 # Small-array helpers: a controller node runs the conditioner for one vehicle on every message, where

@@ -334,6 +334,32 @@ def test_lockstep_controller_waits_for_every_announced_message_whatever_the_orde
         np.testing.assert_allclose(got, expected_tau(node, 0.0, REL, (0, 0, 0, 0), 0.0, 10.0)[:2], rtol=1e-9)
 
 
+def test_proximity_contacts_are_read_from_the_raw_message_and_a_malformed_one_is_rejected():
+    from geometry_msgs.msg import Pose, PoseArray
+    from rclpy.serialization import serialize_message
+
+    with ros_context() as (ctx, ex, _):
+        node, fake = controller_and_fake(ctx, ex)
+        prox = fake.node.create_publisher(PoseArray, fake.tp.proximity, SENSOR_QOS)
+        assert spin_until(ex, lambda: prox.get_subscription_count() > 0)
+        start = node.mission_start_ns + 1_000_000_000
+        fake.tick(start)
+        assert spin_until(ex, lambda: node.get_clock().now().nanoseconds == start)
+        m = PoseArray()
+        m.header.stamp, m.header.frame_id = to_time(start), node.frame
+        poses = [Pose(), Pose()]
+        poses[0].position.x, poses[0].position.y = 0.3, -0.1
+        poses[1].position.x = math.nan
+        m.poses = poses
+        prox.publish(m)
+        assert spin_until(ex, lambda: len(node._contacts) == 1)
+        np.testing.assert_array_equal(node._contacts, [[0.3, -0.1, 0.0]])
+        assert node.conditioner.rejected["non_finite"] == 1          # the NaN contact, dropped
+        prox.publish(bytes(serialize_message(m))[:-8])               # raw bytes, truncated
+        assert spin_until(ex, lambda: node.conditioner.rejected["malformed"] == 1)
+        np.testing.assert_array_equal(node._contacts, [[0.3, -0.1, 0.0]])   # the good contacts are kept
+
+
 def _sensor_depths(node) -> set[int]:
     own = {node.topics.dvl, node.topics.imu, node.topics.pressure, *map(node.topics.neighbour, node.neighbours)}
     return {sub.qos_profile.depth for sub in node.subscriptions if sub.topic_name in own}
