@@ -11,7 +11,8 @@ Measures, in one run:
 * the controller's cost per vehicle per step, per fleet size, and the fitted exponent of the cost per
   step against the number of edges (1 = linear);
 * a plain reference loop (a Python loop over vehicles, RK4, the same model) and every in-process
-  figure as a ratio to it;
+  figure as a ratio to it (a real-time factor or a cost as times faster, a latency in reference-loop
+  steps);
 * unless ``--no-ros``: the lockstep ROS suite's real-time factor for 5 vehicles, one process each
   (``python -m auv_sim.bringup``) and all controllers in one (``--one-process``), the command latency
   (from the simulator publishing a vehicle's sensors to the simulator taking its command: the
@@ -206,28 +207,36 @@ def main(args: list[str] | None = None) -> int:
         b = r["batch"]
         lines.append(f"batch, 100 runs x 5 vehicles, 25 Hz [veh-s/s]  {b['vehicle_s_per_s']:10.0f}    "
                      f"{b['vehicle_s_per_s'] / h / ref_vps:8.1f}x   " + _vs(b["vehicle_s_per_s"], TARGETS["batch_vehicle_s_per_s"]))
+        ref_us = 1e6 / ref_vps                  # the reference loop's time per vehicle-step [us]
         for c in r["controller"]:
-            lines.append(f"controller, {c['vehicles']:3d} vehicles [us/vehicle-step]     {c['us_per_vehicle_step']:10.2f}")
+            lines.append(f"controller, {c['vehicles']:3d} vehicles [us/vehicle-step]     {c['us_per_vehicle_step']:10.2f}    "
+                         f"{ref_us / c['us_per_vehicle_step']:8.1f}x")
         lines.append(f"controller cost per step vs edges: exponent     {r['controller_cost_exponent_vs_edges']:10.2f}"
                      "                  target 1 (linear) or less")
-        lines.append(f"reference loop (Python over vehicles, RK4)      {ref_vps:10.0f} vehicle-steps/s (plant only)")
+        lines.append(f"reference loop (Python over vehicles, RK4)      {ref_vps:10.0f} vehicle-steps/s (plant only; "
+                     f"5 vehicles at 25 Hz: {r['reference']['rtf_plant_only']:.0f}x real time)")
+        lines.append("  (vs reference: times faster than the reference loop; for a latency, its p99 in reference-loop "
+                     "steps of 5 vehicles)")
         if "ros" in r:
             ros = r["ros"]
+            ref_rtf = r["reference"]["rtf_plant_only"]          # the reference loop's 5 vehicles at 25 Hz
+            ref_step_ms = 1e3 * 5 / ref_vps                      # ... its time per step of 5 vehicles [ms]
 
             def line(mode: str, text) -> None:
                 e = ros[mode]
                 lines.append(text(e) if "failed" not in e else f"{mode}: not measured, the mission failed twice "
                                                                   f"({e['failed'][-1]})")
 
-            line("lockstep", lambda e: f"ROS lockstep RTF, 5 vehicles, 6 processes       {e['rtf']:10.2f}x                 "
-                 + _vs(e["rtf"], TARGETS["ros_lockstep_rtf_5"]))
+            line("lockstep", lambda e: f"ROS lockstep RTF, 5 vehicles, 6 processes       {e['rtf']:10.2f}x   "
+                 f"{e['rtf'] / ref_rtf:8.3f}x   " + _vs(e["rtf"], TARGETS["ros_lockstep_rtf_5"]))
             line("lockstep_one_process",
-                 lambda e: f"ROS lockstep RTF, 5 vehicles, 2 processes       {e['rtf']:10.2f}x   (bringup --one-process)")
+                 lambda e: f"ROS lockstep RTF, 5 vehicles, 2 processes       {e['rtf']:10.2f}x   "
+                 f"{e['rtf'] / ref_rtf:8.3f}x   (bringup --one-process)")
             line("realtime", lambda e: f"ROS real time: command latency p50 / p99 [ms]   {e['latency_p50_ms']:6.2f} / "
-                 f"{e['latency_p99_ms']:6.2f}       "
+                 f"{e['latency_p99_ms']:6.2f}  {e['latency_p99_ms'] / ref_step_ms:6.0f} steps   "
                  + _vs(e["latency_p99_ms"], TARGETS["realtime_latency_p99_ms"], lower_is_better=True))
             line("realtime_one_process", lambda e: f"  the same, --one-process                       "
-                 f"{e['latency_p50_ms']:6.2f} / {e['latency_p99_ms']:6.2f}")
+                 f"{e['latency_p50_ms']:6.2f} / {e['latency_p99_ms']:6.2f}  {e['latency_p99_ms'] / ref_step_ms:6.0f} steps")
             line("realtime_25_one_process",
                  lambda e: f"ROS real time, 25 vehicles (--one-process): rate {e['sim_rtf']:6.2f}x, specification "
                  f"{'met' if e['spec_passed'] else 'not met'} (max |e| {e['max_abs_edge_error_after_settle_m']:.3f} m, "

@@ -129,7 +129,8 @@ class SimulatorNode(Node):
         self.published: dict[str, int] = {}
         self._topic_names: dict = {}
         self.latencies_s: list[float] = []
-        self._sent_wall: dict[int, float] = {}
+        self._sent_wall: dict[int, int] = {}
+        """Step stamp [ns] -> system time [ns] at which its sensors were sampled (latency origin)."""
         self._future: Future | None = None
         self.wall_start: float | None = None
         """Wall clock (monotonic) at the first step [s]."""
@@ -228,7 +229,7 @@ class SimulatorNode(Node):
                 # passes the message info (SingleThreadedExecutor); the EventsExecutor does not, and then
                 # it is this callback's time, which also counts the simulator's own queueing.
                 received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
-                self.latencies_s.append(((received or time.time_ns()) - sent[i]) * 1e-9)
+                self.latencies_s.append(((received or time.time_ns()) - sent) * 1e-9)
             fut = self._future
             if fut is not None and not fut.done() and np.all(self.cmd_stamp == self.t_ns):
                 fut.set_result(True)
@@ -268,6 +269,7 @@ class SimulatorNode(Node):
 
     def publish_step(self, lockstep: bool) -> None:
         """Sensors, ground truth, current, markers, the lockstep manifests, then /clock, for the current step."""
+        sampled = time.time_ns()    # the wall time of this step's samples: the latency counts from here
         if self.wall_start is None:
             self.wall_start = time.monotonic()
         t = self.mission_time
@@ -276,7 +278,7 @@ class SimulatorNode(Node):
         water = self._water(t)
         streams, dist = self._sample(t, ns, water)
         contacts = self._contacts()
-        sent_wall = self._sent_wall[ns] = np.zeros(self.n, dtype=np.int64)
+        self._sent_wall[ns] = sampled
         if len(self._sent_wall) > 1000:
             self._sent_wall.pop(next(iter(self._sent_wall)))
         sent = self._step_msgs = [[] for _ in range(self.n)]
@@ -326,7 +328,6 @@ class SimulatorNode(Node):
                 acc = imu.linear_acceleration                 # specific force [m/s^2, FRD]: -9.81 on z at rest
                 acc.x, acc.y, acc.z = imu_v[i][2:5]
                 self._publish(p["imu"], imu, sent[i])
-            sent_wall[i] = time.time_ns()           # the vehicle has its step: the latency counts from here
         for i in range(self.n):                     # ground truth after every vehicle's sensors
             p = self.pubs[i]
             xi = x[i]
