@@ -228,10 +228,10 @@ class FormationControllerNode(Node):
             self._maybe_lockstep()
         return callback
 
-    def _check_frame(self, msg, expected: str) -> bool:
-        if msg.header.frame_id != expected:
+    def _check_frame(self, frame_id: str, expected: str) -> bool:
+        if frame_id != expected:
             self.conditioner.rejected["frame"] += 1
-            self.get_logger().warn(f"rejected a message in frame {msg.header.frame_id!r}, expected {expected!r}",
+            self.get_logger().warn(f"rejected a message in frame {frame_id!r}, expected {expected!r}",
                                    throttle_duration_sec=5.0)
             return False
         return True
@@ -253,7 +253,7 @@ class FormationControllerNode(Node):
         k = len(self.neighbours)
 
         def handler(msg: PointStamped) -> None:
-            if not self._check_frame(msg, self.frame):
+            if not self._check_frame(msg.header.frame_id, self.frame):
                 return
             p = msg.point
             mask = np.zeros(k, dtype=bool)
@@ -265,14 +265,14 @@ class FormationControllerNode(Node):
         return self._counted(topic, handler)
 
     def _on_dvl(self, msg: TwistWithCovarianceStamped) -> None:
-        if self._check_frame(msg, self.frame):
+        if self._check_frame(msg.header.frame_id, self.frame):
             v = msg.twist.twist.linear
             stamp, now = self._times(msg)
             self.conditioner.submit_dvl(np.array([True]), np.array([[v.x, v.y, v.z]]), stamp, now)
             self._have["dvl"] = True
 
     def _on_imu(self, msg: Imu) -> None:
-        if self._check_frame(msg, self.frame):
+        if self._check_frame(msg.header.frame_id, self.frame):
             q, w = msg.orientation, msg.angular_velocity
             psi = quaternion_to_yaw(q.x, q.y, q.z, q.w) if finite(q.x, q.y, q.z, q.w) else math.nan
             stamp, now = self._times(msg)
@@ -291,7 +291,7 @@ class FormationControllerNode(Node):
                     self._step(ns)
 
     def _on_pressure(self, msg: FluidPressure) -> None:
-        if self._check_frame(msg, self.frame):
+        if self._check_frame(msg.header.frame_id, self.frame):
             stamp, now = self._times(msg)
             depth = pressure_to_depth(msg.fluid_pressure) if finite(msg.fluid_pressure) else math.nan
             self.conditioner.submit_depth(np.array([True]), np.array([depth]), stamp, now)
@@ -306,10 +306,7 @@ class FormationControllerNode(Node):
             self.conditioner.rejected["malformed"] += 1
             self.get_logger().warn(f"rejected a proximity message: {exc}", throttle_duration_sec=5.0)
             return
-        if frame != self.frame:
-            self.conditioner.rejected["frame"] += 1
-            self.get_logger().warn(f"rejected a message in frame {frame!r}, expected {self.frame!r}",
-                                   throttle_duration_sec=5.0)
+        if not self._check_frame(frame, self.frame):
             return
         stamp, now = (stamp_ns - self.mission_start_ns) * 1e-9, self._now()
         good = np.isfinite(pts).all(axis=1)
@@ -323,7 +320,7 @@ class FormationControllerNode(Node):
         self._contacts_t = float(stamp)
 
     def _on_usbl(self, msg: PointStamped) -> None:
-        if self._check_frame(msg, WORLD_FRAME):
+        if self._check_frame(msg.header.frame_id, WORLD_FRAME):
             p = msg.point
             stamp, now = self._times(msg)
             self.conditioner.submit_usbl(np.array([True]), np.array([[p.x, p.y, p.z]]), stamp, now)
