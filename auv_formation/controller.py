@@ -129,8 +129,9 @@ class FormationControllerNode(Node):
                                  self._counted(self.topics.proximity, self._on_proximity), qos, raw=True)
         if self.is_leader:
             self.create_subscription(PointStamped, self.topics.usbl, self._counted(self.topics.usbl, self._on_usbl), qos)
-        # The IMU last: an executor takes ready subscriptions in creation order, so a step the IMU triggers
-        # has already seen the other messages that arrived with it.
+        # The IMU last: the simulator publishes it last, and the EventsExecutor runs callbacks in arrival
+        # order; the SingleThreadedExecutor (AUV_EXECUTOR=single) takes ready subscriptions in creation
+        # order. Either way a step the IMU triggers has already seen the messages that arrived with it.
         self._period_ns = int(round(1e9 / self.spec.rate_hz))
         self._last_step_ns: int | None = None
         self._lockstep = cfg["lockstep"]

@@ -49,7 +49,7 @@ def make_executor(context=None):
 
     ``events`` (the default): rclpy's EventsExecutor (``rclpy.experimental``, C++ event queue). It does
     not rebuild a wait set per callback, which the SingleThreadedExecutor does at ~0.1 ms a time; on the
-    2-core reference machine it takes the 5-vehicle lockstep bringup from 1.4x to 2.1x real time.
+    2-core reference machine it took the 5-vehicle lockstep bringup from 1.4x to 2.4x real time.
     ``AUV_EXECUTOR=single`` falls back to ``SingleThreadedExecutor``. Spin either with :func:`spin`.
     """
     kind = os.environ.get(EXECUTOR_ENV, "events").strip().lower() or "events"
