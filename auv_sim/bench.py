@@ -15,7 +15,7 @@ Measures, in one run:
   steps);
 * unless ``--no-ros``: the lockstep ROS suite's real-time factor for 5 vehicles, one process each
   (``python -m auv_sim.bringup``) and all controllers in one (``--one-process``), the command latency
-  (from the simulator publishing a vehicle's sensors to the simulator taking its command: the
+  (from the wall time at which the simulator samples a step's sensors to it taking the command: the
   middleware's receipt where the executor reports it, else the callback's time) p50 and p99 in
   real-time mode, both ways, and the rate and specification of 25 vehicles in real time, next to the
   same 25-vehicle mission in process.
