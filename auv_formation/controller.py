@@ -111,9 +111,14 @@ class FormationControllerNode(Node):
         self._thrust_count = 0
         self._static_every = max(1, int(round(self.spec.rate_hz)))
         self._received: dict[str, int] = {}
+        """Messages received per sensor topic."""
+        self._newest: dict[str, int] = {}
+        """Stamp [ns] of the newest message received per sensor topic (what a lockstep manifest is checked against)."""
         self._pending: tuple[int, dict[str, int]] | None = None
-        self._manifest_offset: dict[str, int] | None = None
-        """Lockstep: messages announced before this node subscribed, per topic (set by the first manifest)."""
+        """Lockstep: the step announced last (its stamp [ns], and per topic the stamp its data must reach)."""
+        self._joined_at: int | None = None
+        """Lockstep: stamp of the first manifest when it came mid-mission (a restarted controller), until it steps."""
+        self._last_command: WrenchStamped | None = None
         qos = copy.copy(SENSOR_QOS if cfg["sensor_qos"] == "reliable" else SENSOR_QOS_BEST_EFFORT)
         qos.depth = cfg["sensor_queue_depth"] or (SENSOR_QOS.depth if cfg["lockstep"] else 2)
         self.thrust_pub = self.create_publisher(WrenchStamped, self.topics.thrust, COMMAND_QOS)
@@ -121,14 +126,16 @@ class FormationControllerNode(Node):
         for idx, other in enumerate(self.neighbours):
             topic = self.topics.neighbour(other)
             self.create_subscription(PointStamped, topic, self._on_neighbour(idx, topic), qos)
-        self.create_subscription(TwistWithCovarianceStamped, self.topics.dvl, self._counted(self.topics.dvl, self._on_dvl), qos)
+        self.create_subscription(TwistWithCovarianceStamped, self.topics.dvl,
+                                 self._counted(self.topics.dvl, _stamped(self._on_dvl)), qos)
         self.create_subscription(FluidPressure, self.topics.pressure,
-                                 self._counted(self.topics.pressure, self._on_pressure), qos)
+                                 self._counted(self.topics.pressure, _stamped(self._on_pressure)), qos)
         # Raw: the contacts are read from the CDR bytes (pose_array_positions), 10x cheaper than rclpy's objects.
         self.create_subscription(PoseArray, self.topics.proximity,
                                  self._counted(self.topics.proximity, self._on_proximity), qos, raw=True)
         if self.is_leader:
-            self.create_subscription(PointStamped, self.topics.usbl, self._counted(self.topics.usbl, self._on_usbl), qos)
+            self.create_subscription(PointStamped, self.topics.usbl, self._counted(self.topics.usbl, _stamped(self._on_usbl)),
+                                     qos)
         # The IMU last: the simulator publishes it last, and the EventsExecutor runs callbacks in arrival
         # order; the SingleThreadedExecutor (AUV_EXECUTOR=single) takes ready subscriptions in creation
         # order. Either way a step the IMU triggers has already seen the messages that arrived with it.
@@ -136,7 +143,7 @@ class FormationControllerNode(Node):
         self._last_step_ns: int | None = None
         self._lockstep = cfg["lockstep"]
         self._on_imu_trigger = not self._lockstep and cfg["trigger"] == "imu"
-        self.create_subscription(Imu, self.topics.imu, self._counted(self.topics.imu, self._on_imu), qos)
+        self.create_subscription(Imu, self.topics.imu, self._counted(self.topics.imu, _stamped(self._on_imu)), qos)
         if cfg["lockstep"]:
             self.create_subscription(DiagnosticArray, self.topics.lockstep, self._on_manifest, SENSOR_QOS)
         else:
@@ -223,9 +230,13 @@ class FormationControllerNode(Node):
 
     # -- measurements ------------------------------------------------------
     def _counted(self, topic: str, handler):
+        """``handler`` (which returns the message's stamp [ns], or None if it cannot be read) counted, its
+        stamp kept as the topic's newest (what a lockstep manifest announces), the pending step retried."""
         def callback(msg) -> None:
             self._received[topic] = self._received.get(topic, 0) + 1
-            handler(msg)
+            stamp = handler(msg)
+            if stamp is not None and stamp > self._newest.get(topic, -1):
+                self._newest[topic] = stamp
             self._maybe_lockstep()
         return callback
 
@@ -263,7 +274,7 @@ class FormationControllerNode(Node):
             rel[idx] = (p.x, p.y, p.z)
             stamp, now = self._times(msg)
             self.conditioner.submit_neighbours(mask, rel, np.full(k, stamp[0]), now)
-        return self._counted(topic, handler)
+        return self._counted(topic, _stamped(handler))
 
     def _on_dvl(self, msg: TwistWithCovarianceStamped) -> None:
         if self._check_frame(msg.header.frame_id, self.frame):
@@ -298,17 +309,17 @@ class FormationControllerNode(Node):
             self.conditioner.submit_depth(np.array([True]), np.array([depth]), stamp, now)
             self._have["pressure"] = True
 
-    def _on_proximity(self, raw: bytes) -> None:
+    def _on_proximity(self, raw: bytes) -> int | None:
         """Contacts of the proximity sonar, a serialized PoseArray (held until the neighbour timeout);
-        non-finite ones are dropped, a malformed message is rejected."""
+        non-finite ones are dropped, a malformed message is rejected. Returns the message's stamp [ns]."""
         try:
             stamp_ns, frame, pts = pose_array_positions(raw)
         except MeasurementError as exc:
             self.conditioner.rejected["malformed"] += 1
             self.get_logger().warn(f"rejected a proximity message: {exc}", throttle_duration_sec=5.0)
-            return
+            return None
         if not self._check_frame(frame, self.frame):
-            return
+            return stamp_ns
         stamp, now = (stamp_ns - self.mission_start_ns) * 1e-9, self._now()
         good = np.isfinite(pts).all(axis=1)
         if not good.all():
@@ -316,9 +327,10 @@ class FormationControllerNode(Node):
             pts = pts[good]
         if not (stamp <= now + self.spec.measurements.max_future_s) or stamp < self._contacts_t:
             self.conditioner.rejected["future" if stamp > now else "out_of_order"] += 1
-            return
+            return stamp_ns
         self._contacts = pts
         self._contacts_t = float(stamp)
+        return stamp_ns
 
     def _on_usbl(self, msg: PointStamped) -> None:
         if self._check_frame(msg.header.frame_id, WORLD_FRAME):
@@ -336,36 +348,44 @@ class FormationControllerNode(Node):
         self._step(now)
 
     def _on_manifest(self, msg: DiagnosticArray) -> None:
-        expected = {kv.key: int(kv.value) for st in msg.status for kv in st.values}
+        """A lockstep step: per sensor topic, the stamp of the newest message the simulator has sent on it.
+
+        The node computes once it holds, on every announced topic, a message at least that new. Stamps make
+        this idempotent: a resent step, duplicates, any arrival order and a join mid-mission (a restarted
+        controller with a backlog of earlier steps in its queues) all resolve to the same condition.
+        """
+        announced = {kv.key: int(kv.value) for st in msg.status for kv in st.values}
         stamp = to_ns(msg.header.stamp)
-        if self._manifest_offset is None:
-            self._manifest_offset = {}
-            if stamp > self.mission_start_ns + 1_000_000:
-                # Joined mid-mission (e.g. restarted by bringup --restart-on-crash): the announced counts
-                # include messages sent before we subscribed. Count from here; the simulator resends the
-                # step to a vehicle whose command is missing.
-                self._manifest_offset = {tp: n - self._received.get(tp, 0) for tp, n in expected.items()}
-                self.get_logger().warn(f"joined the lockstep mission at t = {stamp * 1e-9:.2f} s; resynchronised")
-                return
-        self._pending = (stamp, {tp: n - self._manifest_offset.get(tp, 0) for tp, n in expected.items()})
+        if self._last_step_ns is None and self._joined_at is None and stamp > self.mission_start_ns + 1_000_000:
+            self._joined_at = stamp
+            self.get_logger().warn(f"joined the lockstep mission at t = {stamp * 1e-9:.2f} s")
+        if self._last_step_ns is not None and stamp <= self._last_step_ns:
+            if stamp == self._last_step_ns and self._last_command is not None:
+                self.thrust_pub.publish(self._last_command)     # a resent step we answered: answer it again
+                self._thrust_count += 1
+            return
+        self._pending = (stamp, announced)
         self._maybe_lockstep()
 
     def _maybe_lockstep(self) -> None:
         if self._pending is None:
             return
-        stamp, expected = self._pending
-        if all(self._received.get(topic, 0) >= n for topic, n in expected.items()):
+        stamp, announced = self._pending
+        newest = self._newest
+        if all(newest.get(topic, -1) >= ns for topic, ns in announced.items()):
             self._pending = None
+            if self._joined_at is not None:
+                self.get_logger().warn(f"resynchronised: first step after joining at t = {stamp * 1e-9:.2f} s")
+                self._joined_at = None
             self._step(stamp)
 
     def _step(self, stamp_ns: int) -> None:
         t = (stamp_ns - self.mission_start_ns) * 1e-9
         if t < -1e-9:
             return
-        if not self._lockstep:          # real time: the IMU and the watchdog timer never step twice at once
-            if self._last_step_ns is not None and stamp_ns <= self._last_step_ns:
-                return
-            self._last_step_ns = stamp_ns
+        if self._last_step_ns is not None and stamp_ns <= self._last_step_ns:
+            return                      # the IMU and the watchdog timer (or a resent step) never step twice
+        self._last_step_ns = stamp_ns
         missing = [k for k, ok in self._have.items() if not ok]
         if missing:
             self._publish(stamp_ns, np.zeros(4), None, f"waiting for {', '.join(missing)}",
@@ -409,6 +429,7 @@ class FormationControllerNode(Node):
         w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = float(tau[0]), float(tau[1]), float(tau[2])
         w.wrench.torque.z = float(tau[3])
         self.thrust_pub.publish(w)
+        self._last_command = w
         self._thrust_count += 1
         self.status_pub.publish(self._status(stamp, tau, st, note, level, t))
 
@@ -474,6 +495,14 @@ class FormationControllerNode(Node):
         status.values = out
         arr.header.stamp = stamp
         return arr
+
+
+def _stamped(handler):
+    """A message handler that returns the message's header stamp [ns] (for :meth:`FormationControllerNode._counted`)."""
+    def call(msg) -> int:
+        handler(msg)
+        return to_ns(msg.header.stamp)
+    return call
 
 
 def _plain(v):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import struct
+import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -70,6 +71,23 @@ def spin(executor, context) -> None:
     """
     while context.ok():
         executor.spin_once(timeout_sec=0.5)
+
+
+def spin_until(executor, done, timeout_s: float, slice_s: float = 0.05) -> bool:
+    """Run callbacks until ``done()`` is true or ``timeout_s`` of wall time has passed; returns ``done()``.
+
+    The bound is this function's own clock. The EventsExecutor's ``spin_until_future_complete(timeout_sec=)``
+    cannot serve: its event queue checks the deadline only when it is empty, so while events keep arriving
+    it never returns (measured: a 0.1 s timeout still spinning after 20 s under a steady message stream).
+    ``spin_once`` returns after one callback, so each slice ends within a callback of ``slice_s``.
+    """
+    end = time.monotonic() + timeout_s
+    while not done():
+        remaining = end - time.monotonic()
+        if remaining <= 0:
+            return bool(done())
+        executor.spin_once(timeout_sec=min(remaining, slice_s))
+    return True
 
 
 def quiet_publisher() -> PublisherEventCallbacks:
@@ -159,6 +177,15 @@ def pressure_to_depth(p: float) -> float:
 def finite(*values: float) -> bool:
     """All values are finite floats."""
     return all(math.isfinite(v) for v in values)
+
+
+def cdr_header_stamp(raw: bytes) -> int:
+    """The header stamp [ns] of a serialized message whose first field is a std_msgs/Header (every stamped
+    type: Odometry, DiagnosticArray, PointStamped ...), read from its CDR bytes; -1 if they are too short."""
+    if len(raw) < 12:
+        return -1
+    sec, nanosec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def pose_array_positions(raw: bytes) -> tuple[int, str, np.ndarray]:

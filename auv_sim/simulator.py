@@ -12,12 +12,12 @@ Modes
 -----
 ``lockstep`` (deterministic, as fast as possible)
     At each control step it publishes the sensors, then per vehicle a
-    manifest on ``/auvN/sim/lockstep`` (how many messages each sensor topic
-    has carried so far), then ``/clock``; it advances only when every
+    manifest on ``/auvN/sim/lockstep`` (per sensor topic, the stamp of the
+    newest message sent on it), then ``/clock``; it advances only when every
     controller has answered with a command stamped with that step's time.
     A controller with ``lockstep: true`` computes once it holds the manifest
-    and every message it announces, so arrival order across topics does not
-    matter.
+    and, on every topic, a message at least as new as announced, so arrival
+    order, resent steps and a controller that joins mid-mission do not matter.
 ``realtime`` (paced by the wall clock, ``rate`` times real time)
     Each physics step uses the latest command received before it starts.
 """
@@ -47,8 +47,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from auv_formation.errors import ConfigError, FormationError
 from auv_formation.ros import (CLOCK_QOS, COMMAND_QOS, CURRENT_TOPIC, MARKERS_TOPIC, RECORD_QOS, SENSOR_QOS,
                                SIM_STATUS_TOPIC, WORLD_FRAME, Topics, body_frame, depth_to_pressure, finite, make_executor,
-                               quiet_publisher,
-                               to_ns, to_time, vehicle_name, yaw_to_quaternion)
+                               quiet_publisher, spin_until, to_ns, to_time, vehicle_name, yaw_to_quaternion)
 from auv_sim.current import OceanCurrent
 from auv_sim.model import U, PlantArrays, dynamics_accel, ground_velocity, integrate, relative_velocity
 from auv_sim.scenario import DEFAULT_CONFIG, Scenario, load_scenario
@@ -127,6 +126,8 @@ class SimulatorNode(Node):
         self.cmd_stamp = np.full(sc.n, -1, dtype=np.int64)
         self.bad_commands = 0
         self.published: dict[str, int] = {}
+        self.newest: dict[str, int] = {}
+        """Stamp [ns] of the newest message sent on each sensor topic (what the lockstep manifests announce)."""
         self._topic_names: dict = {}
         self.latencies_s: list[float] = []
         self._sent_wall: dict[int, int] = {}
@@ -184,8 +185,8 @@ class SimulatorNode(Node):
         return out
 
     def _publish(self, pub, msg, sent: list | None = None) -> None:
-        """Publish and count; with ``sent``, also remember it (a vehicle's sensor messages of this step,
-        which :meth:`resend` sends again)."""
+        """Publish and count; with ``sent`` (a sensor message), also remember it (a vehicle's sensor messages
+        of this step, which :meth:`resend` sends again) and its stamp (the manifest's)."""
         pub.publish(msg)
         topic = self._topic_names.get(pub)
         if topic is None:                       # (Publisher.topic_name asks rcl each time: ~4 us)
@@ -193,6 +194,7 @@ class SimulatorNode(Node):
         self.published[topic] = self.published.get(topic, 0) + 1
         if sent is not None:
             sent.append((pub, msg))
+            self.newest[topic] = to_ns(msg.header.stamp)
 
     @property
     def t_ns(self) -> int:
@@ -356,8 +358,8 @@ class SimulatorNode(Node):
         arr = DiagnosticArray()
         arr.header.stamp = stamp
         arr.status = [DiagnosticStatus(name=f"{self.names[i]}/lockstep", hardware_id=self.names[i],
-                                       message="sensor messages sent so far, per topic",
-                                       values=[KeyValue(key=tp, value=str(self.published.get(tp, 0)))
+                                       message="stamp [ns] of the newest message sent, per sensor topic",
+                                       values=[KeyValue(key=tp, value=str(self.newest.get(tp, -1)))
                                                for tp in self.sensor_topics[i]])]
         self._publish(self.pubs[i]["lockstep"], arr)
 
@@ -568,26 +570,33 @@ def wait_for_graph(executor, sim: SimulatorNode, timeout_s: float = 60.0) -> Non
 
 
 def run_lockstep(executor, sim: SimulatorNode, on_step=None) -> None:
-    """Fly the mission step by step; every step waits for every controller's command."""
+    """Fly the mission step by step; every step waits for every controller's command.
+
+    The wait is bounded by this loop's own wall clock (:func:`auv_formation.ros.spin_until`), never by
+    an executor's timeout: a vehicle whose command is missing gets its step again every
+    ``resend_after_s``, and after ``command_timeout_s`` the mission fails naming it.
+    """
     while not sim.finished:
         sim.publish_step(lockstep=True)
         fut = sim.commands_future()
-        waited = 0.0
-        while True:
-            slice_s = min(sim.resend_after, sim.command_timeout - waited) if sim.resend_after > 0 else sim.command_timeout
-            executor.spin_until_future_complete(fut, timeout_sec=max(slice_s, 0.0))
-            waited += slice_s
-            if fut.done() or waited >= sim.command_timeout:
-                break
-            if not sim.context.ok():
-                raise rclpy.executors.ExternalShutdownException()   # Ctrl-C: rclpy shut the context down
-            for i in range(sim.n):
-                if sim.cmd_stamp[i] != sim.t_ns:
-                    sim.resend(i)
-        if not fut.done():
-            raise SimulationError(
-                f"no command stamped t = {sim.mission_time:.2f} s from {', '.join(sim.missing_commands())} within "
-                f"{sim.command_timeout:g} s; is its controller running with lockstep: true?")
+        start = time.monotonic()
+        resent_at = start
+        while not fut.done():
+            waited = time.monotonic() - start
+            if waited >= sim.command_timeout:
+                raise SimulationError(
+                    f"no command stamped t = {sim.mission_time:.2f} s from {', '.join(sim.missing_commands())} "
+                    f"within {sim.command_timeout:g} s; is its controller running with lockstep: true?")
+            until_resend = resent_at + sim.resend_after - time.monotonic() if sim.resend_after > 0 else math.inf
+            if until_resend <= 0:
+                if not sim.context.ok():
+                    raise rclpy.executors.ExternalShutdownException()   # Ctrl-C: rclpy shut the context down
+                for i in range(sim.n):
+                    if sim.cmd_stamp[i] != sim.t_ns:
+                        sim.resend(i)
+                resent_at = time.monotonic()
+                continue
+            spin_until(executor, fut.done, min(until_resend, sim.command_timeout - waited))
         if sim.k == sim.steps:
             sim.k += 1
             break

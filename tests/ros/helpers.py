@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from contextlib import contextmanager
 
 import rclpy
@@ -10,6 +9,7 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from auv_formation.params import flatten
+from auv_formation import ros
 from auv_formation.ros import make_executor
 from auv_sim.bringup import acquire_domain
 
@@ -41,10 +41,6 @@ def controller_overrides(params: dict, i: int) -> list[Parameter]:
     return [Parameter(k, value=v) for k, v in d.items()]
 
 
-def spin_until(ex, condition, timeout_s: float = 10.0, step_s: float = 0.02) -> bool:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if condition():
-            return True
-        ex.spin_once(timeout_sec=step_s)
-    return condition()
+def spin_until(ex, condition, timeout_s: float = 10.0) -> bool:
+    """Spin ``ex`` until ``condition()`` holds, at most ``timeout_s`` of wall time (the suite's own bound)."""
+    return ros.spin_until(ex, condition, timeout_s, slice_s=0.02)

@@ -45,11 +45,11 @@ class FakeSensors:
         self.status: list[DiagnosticArray] = []
         self.node.create_subscription(WrenchStamped, tp.thrust, self.commands.append, COMMAND_QOS)
         self.node.create_subscription(DiagnosticArray, tp.status, self.status.append, RECORD_QOS)
-        self.sent: dict[str, int] = {}
+        self.newest: dict[str, int] = {}
 
     def _pub(self, pub, msg):
         pub.publish(msg)
-        self.sent[pub.topic_name] = self.sent.get(pub.topic_name, 0) + 1
+        self.newest[pub.topic_name] = to_ns(msg.header.stamp)
 
     def publish(self, ns: int, rel: dict[str, tuple], nu=(0.0, 0.0, 0.0, 0.0), psi=0.0, depth=10.0, frame=None):
         stamp = to_time(ns)
@@ -76,7 +76,7 @@ class FakeSensors:
     def publish_manifest(self, ns: int):
         arr = DiagnosticArray()
         arr.header.stamp = to_time(ns)
-        arr.status = [DiagnosticStatus(values=[KeyValue(key=k, value=str(v)) for k, v in self.sent.items()])]
+        arr.status = [DiagnosticStatus(values=[KeyValue(key=k, value=str(v)) for k, v in self.newest.items()])]
         self.manifest.publish(arr)
 
     def tick(self, ns: int):
@@ -321,17 +321,45 @@ def test_lockstep_controller_waits_for_every_announced_message_whatever_the_orde
         node, fake = controller_and_fake(ctx, ex, lockstep=True)
         ns = node.mission_start_ns
         # Announce a step whose messages are still to come: no command yet.
-        fake.sent = {fake.tp.neighbour(o): 1 for o in node.neighbours}
-        fake.sent.update({fake.tp.dvl: 1, fake.tp.imu: 1, fake.tp.pressure: 1})
+        fake.newest = {fake.tp.neighbour(o): ns for o in node.neighbours}
+        fake.newest.update({fake.tp.dvl: ns, fake.tp.imu: ns, fake.tp.pressure: ns})
         fake.publish_manifest(ns)
         spin_until(ex, lambda: False, 0.5)
         assert fake.commands == []
-        fake.sent = {}
         fake.publish(ns, REL, (0.0, 0.0, 0.0, 0.0), 0.0, 10.0)
         assert spin_until(ex, lambda: len(fake.commands) == 1)
         assert to_ns(fake.commands[0].header.stamp) == ns
         got = [fake.commands[0].wrench.force.x, fake.commands[0].wrench.force.y]
         np.testing.assert_allclose(got, expected_tau(node, 0.0, REL, (0, 0, 0, 0), 0.0, 10.0)[:2], rtol=1e-9)
+
+
+@pytest.mark.parametrize("manifests_first", [False, True])
+def test_a_controller_that_joins_mid_mission_answers_its_step_whatever_backlog_it_finds(manifests_first):
+    """A restarted controller that starts spinning late finds the step and several resends of it queued;
+    the executor may take the queued sensor messages before or after the queued manifests. Either way it
+    answers the step (it used to wait forever for one message more than would ever come)."""
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex, lockstep=True)
+        sent: list[WrenchStamped] = []
+        node.thrust_pub.publish = sent.append
+        callbacks = {sub.topic_name: sub.callback for sub in node.subscriptions}
+        ns = node.mission_start_ns + 12_000_000_000               # mid-mission: t = 12 s
+        nb, d, i, pr = _msgs(node, ns)
+        data = [(node.topics.neighbour(o), m) for o, m in nb.items()]
+        data += [(node.topics.dvl, d), (node.topics.imu, i), (node.topics.pressure, pr)]
+        manifest = DiagnosticArray()
+        manifest.header.stamp = to_time(ns)
+        manifest.status = [DiagnosticStatus(values=[KeyValue(key=t, value=str(ns)) for t, _ in data])]
+        resends = 3                                                # the step as sent, and three resends of it
+        sensors = [(t, m) for _ in range(resends + 1) for t, m in data]
+        manifests = [(node.topics.lockstep, manifest)] * (resends + 1)
+        for topic, msg in (manifests + sensors if manifests_first else sensors + manifests):
+            callbacks[topic](msg)
+        assert sent and {to_ns(w.header.stamp) for w in sent} == {ns}   # answered, for its step
+        assert node.steps == 1                                     # computed once; a resend gets the same answer
+        n = len(sent)
+        callbacks[node.topics.lockstep](manifest)                  # one more resend: answered again, unchanged
+        assert len(sent) == n + 1 and all(w.wrench == sent[0].wrench for w in sent)
 
 
 def test_proximity_contacts_are_read_from_the_raw_message_and_a_malformed_one_is_rejected():

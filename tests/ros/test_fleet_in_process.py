@@ -51,3 +51,42 @@ def test_whole_fleet_in_one_process_meets_the_specification_and_matches_the_stud
     np.testing.assert_allclose(rec.position, rs.position, atol=1e-9)
     for key in ("max_abs_edge_error_after_settle_m", "min_pair_distance_m", "leader_tracking_rms_m", "max_thrust_n"):
         assert m[key] == pytest.approx(ms[key], rel=1e-6)
+
+
+def test_a_controller_that_rejoins_with_a_backlog_of_resent_steps_resynchronises():
+    """A restarted controller that is slow to spin finds several resends of its step already queued (the
+    stall of a crash restart under load): it must still answer, and the mission go on."""
+    sc = load_scenario(None, {"duration_s": 2})
+    params = ros_parameters(sc, lockstep=True)
+    with ros_context() as (ctx, ex, _):
+        p = dict(params["/simulator"]["ros__parameters"], resend_after_s=0.2, command_timeout_s=8.0)
+        sim = SimulatorNode(scenario=sc, context=ctx, parameter_overrides=overrides({"use_sim_time": True, **p}))
+        ctrls = [FormationControllerNode(context=ctx, namespace=f"/auv{i}", parameter_overrides=controller_overrides(params, i))
+                 for i in range(sc.n)]
+        for node in (sim, *ctrls):
+            ex.add_node(node)
+        wait_for_graph(ex, sim)
+        restarted = {}
+
+        def on_step(s):
+            if s.k == 25:       # auv2 dies at t = 1 s; its replacement subscribes now but spins only 1.2 s later
+                ex.remove_node(ctrls[2])
+                ctrls[2].destroy_node()
+                ctrls[2] = FormationControllerNode(context=ctx, namespace="/auv2",
+                                                   parameter_overrides=controller_overrides(params, 2))
+                restarted["at"] = time.monotonic()
+
+        resend = sim.resend
+
+        def resend_then_maybe_start(i):
+            resend(i)
+            if "at" in restarted and ctrls[2] not in ex.get_nodes() and time.monotonic() - restarted["at"] > 1.2:
+                ex.add_node(ctrls[2])
+
+        sim.resend = resend_then_maybe_start
+        run_lockstep(ex, sim, on_step=on_step)
+        assert sim.finished
+        assert sim.resent >= 4                    # several resends were queued before the new node spun
+        assert ctrls[2].steps == 2 * 25 + 1 - 25  # it answered every step from its restart to the end
+        for node in (sim, *ctrls):
+            node.destroy_node()

@@ -84,12 +84,12 @@ def test_lockstep_simulator_waits_for_every_command_of_the_step():
             w.header.stamp, w.header.frame_id = to_time(sim.t_ns), f"auv{i}/base_link_frd"
             w.wrench.force.x = 50.0   # beyond the thrusters: the plant saturates it
             pubs[i].publish(w)
-        ex.spin_until_future_complete(fut, timeout_sec=1.0)
+        spin_until(ex, fut.done, 1.0)
         assert not fut.done() and sim.missing_commands() == ["auv4"]
         w = WrenchStamped()
         w.header.stamp, w.header.frame_id = to_time(sim.t_ns), "auv4/base_link_frd"
         pubs[4].publish(w)
-        ex.spin_until_future_complete(fut, timeout_sec=2.0)
+        spin_until(ex, fut.done, 2.0)
         assert fut.done()
         assert sim.tau[0, 0] == SC.controller.limits.max_force[0]
 
