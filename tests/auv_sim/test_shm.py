@@ -1,0 +1,50 @@
+"""Stale Fast DDS files in /dev/shm: found by their locks and their domain, removed, live ones kept."""
+
+import fcntl
+import os
+
+from auv_sim import shm
+
+
+def _touch(d, *names):
+    for name in names:
+        (d / name).write_bytes(b"")
+
+
+def test_port_numbers_map_to_their_ros_domain():
+    assert shm.port_domain(7400) == 0 and shm.port_domain(7649) == 0
+    assert shm.port_domain(7650) == 1 and shm.port_domain(8411) == 4
+    assert shm.port_domain(7001) is None
+
+
+def test_a_killed_participants_files_are_stale_and_a_live_ones_are_kept(tmp_path):
+    dead, live = "0123456789abcdef", "fedcba9876543210"
+    _touch(tmp_path, f"fastrtps_{dead}", f"fastrtps_{dead}_el", f"fastrtps_{live}", f"fastrtps_{live}_el",
+           "fastrtps_port8411", "fastrtps_port8411_el", "sem.fastrtps_port8411_mutex",      # domain 4, dead listener
+           "fastrtps_port8413", "sem.fastrtps_port8413_mutex",                              # domain 4, no lock at all
+           "fastrtps_port7663", "sem.fastrtps_port7663_mutex",                              # domain 1, no lock at all
+           "fastrtps_port7665", "fastrtps_port7665_el",                                     # domain 1, live listener
+           "lttng-ust-wait-6")                                                               # not Fast DDS
+    held = [os.open(tmp_path / f"fastrtps_{live}_el", os.O_RDONLY), os.open(tmp_path / "fastrtps_port7665_el", os.O_RDONLY)]
+    try:
+        for fd in held:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        stale = {p.name for p in shm.stale_files({4}, shm_dir=tmp_path, min_age_s=0.0)}
+        assert stale == {f"fastrtps_{dead}", f"fastrtps_{dead}_el", "fastrtps_port8411", "fastrtps_port8411_el",
+                         "sem.fastrtps_port8411_mutex", "fastrtps_port8413", "sem.fastrtps_port8413_mutex"}
+        # A port without a lock file belongs to whoever owns its domain: domain 1's is only ours to remove
+        # when we say the domain is stopped.
+        assert "fastrtps_port7663" in {p.name for p in shm.stale_files({1}, shm_dir=tmp_path, min_age_s=0.0)}
+        assert shm.clean({4}, shm_dir=tmp_path, min_age_s=0.0) == 7
+        left = sorted(p.name for p in tmp_path.iterdir())
+        assert left == sorted([f"fastrtps_{live}", f"fastrtps_{live}_el", "fastrtps_port7663", "sem.fastrtps_port7663_mutex",
+                               "fastrtps_port7665", "fastrtps_port7665_el", "lttng-ust-wait-6"])
+    finally:
+        for fd in held:
+            os.close(fd)
+
+
+def test_files_younger_than_the_minimum_age_are_left_to_a_starting_process(tmp_path):
+    _touch(tmp_path, "fastrtps_0123456789abcdef", "fastrtps_0123456789abcdef_el")
+    assert shm.stale_files(shm_dir=tmp_path, min_age_s=60.0) == []
+    assert len(shm.stale_files(shm_dir=tmp_path, min_age_s=0.0)) == 2
