@@ -131,7 +131,7 @@ def test_ctrl_c_mid_mission_leaves_a_bag_that_opens_with_everything_received(tmp
     assert n == meta["message_count"] == sum(counts.values())
 
 
-def test_replay_at_rate_2_delivers_every_message_in_order_at_half_the_gaps_and_drives_sim_time(tmp_path):
+def test_replay_at_rate_2_delivers_every_message_in_order_at_half_the_gaps_and_drives_sim_time(tmp_path, load):
     lock = acquire_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(lock.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONPATH=str(REPO))
@@ -223,7 +223,7 @@ def test_a_killed_recorder_leaves_a_bag_that_reindex_recovers(tmp_path):
     assert 0 < n < metadata(SAMPLE)["message_count"]
 
 
-def test_standalone_recorder_records_a_running_system(tmp_path):
+def test_standalone_recorder_records_a_running_system(tmp_path, load):
     """python -m auv_sim.record discovers topics and records them raw: record(replay(bag)) keeps every message."""
     lock = acquire_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(lock.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
