@@ -26,6 +26,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from auv_formation.errors import BagError, ConfigError
@@ -47,14 +48,21 @@ def offered_qos(node: Node, topic: str) -> list:
     return out
 
 
+#: Messages a recorder subscription holds for a recorder that falls behind (per topic): 100 s of a 100 Hz
+#: topic. Chosen for what is recorded, not from the publishers' history depth (an offer of depth 1 would
+#: otherwise make a recorder that is a moment late lose messages).
+RECORD_QUEUE = 10_000
+
+
 def subscription_qos(node: Node, topic: str) -> QoSProfile:
-    """Reliable / transient-local only when every publisher offers it (else nothing would match)."""
+    """Reliable / transient-local only when every publisher offers it (else nothing would match); a
+    queue of :data:`RECORD_QUEUE` messages whatever the publishers keep."""
     infos = node.get_publishers_info_by_topic(topic)
     reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
     latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
     if not infos:
         reliable = True
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_QUEUE,
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
@@ -81,6 +89,16 @@ class RecorderNode(Node):
         if discover:
             self.discover()
             self.create_timer(0.25, self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def drain(self, executor, quiet_s: float = 0.3, max_s: float = 10.0) -> None:
+        """Take what is still queued: spin until no message has arrived for ``quiet_s`` (at most ``max_s``)."""
+        end = time.monotonic() + max_s
+        last, since = sum(self.received.values()), time.monotonic()
+        while time.monotonic() < end and time.monotonic() - since < quiet_s:
+            executor.spin_once(timeout_sec=0.05)
+            now_count = sum(self.received.values())
+            if now_count != last:
+                last, since = now_count, time.monotonic()
 
     def matched(self, topics) -> bool:
         """Whether our subscriptions to ``topics`` are matched to at least one publisher each."""
@@ -205,7 +223,9 @@ def main(args: list[str] | None = None) -> int:
     except BagError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    rclpy.init(args=ros_args)
+    # Ctrl-C and SIGTERM are handled here (not by rclpy, which would shut the context down before the
+    # recorder could take what is still queued).
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         ex = make_executor()
     except ConfigError as exc:
@@ -232,6 +252,11 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass                                    # Ctrl-C (rclpy's handler may shut the context down first)
     finally:
+        if node is not None and rclpy.ok():
+            try:
+                node.drain(ex)                  # what arrived before the stop is recorded too
+            except (KeyboardInterrupt, ExternalShutdownException):
+                pass
         bag.close()
         if node is not None:
             print("recorded " + ", ".join(f"{t}: {n}" for t, n in sorted(bag.counts.items())), flush=True)

@@ -28,14 +28,25 @@ from auv_sim.bagio import messages, open_bag, ros_message_class, topics
 CLOCK = "/clock"
 
 
-def replay_qos(offers: list[dict]):
+#: Seconds of a topic's traffic that a replayed publisher keeps for subscribers that fall behind.
+BACKLOG_S = 10.0
+
+
+def replay_depth(count: int, duration_s: float, rate: float) -> int:
+    """History depth of a replayed publisher: ``BACKLOG_S`` of the topic's replayed traffic (its mean rate in
+    the bag times the replay rate), at least 100 (bursts). Chosen from what is replayed, not from the offered
+    depth: a recorded offer of depth 1 at 25 Hz would lose everything a subscriber takes late."""
+    per_s = count / max(duration_s, 1e-9) * rate
+    return int(max(100, min(100_000, per_s * BACKLOG_S)))
+
+
+def replay_qos(offers: list[dict], depth: int = 100):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     def all_are(key: str, value: str) -> bool:
         return bool(offers) and all(str(q.get(key, "")).lower() == value for q in offers)
 
-    depth = max([int(q.get("depth", 10) or 10) for q in offers] or [10])
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, 10),
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE if (all_are("reliability", "reliable") or not offers)
                       else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if all_are("durability", "transient_local")
@@ -61,8 +72,22 @@ def plan(bag: str, selected: list[str] | None, publish_clock: bool):
         except BagError as exc:
             reader.close()
             raise BagError(f"topic {name}: {exc}") from None
-        out[name] = (info.msgtype, cls, info.qos)
+        out[name] = (info.msgtype, cls, info.qos, info.count)
     return reader, out
+
+
+def wait_acked(pubs: dict, timeout_s: float) -> list[str]:
+    """Wait until every reliable subscriber has acknowledged all of each publisher's messages, at most
+    ``timeout_s`` in all; returns the topics still unacknowledged."""
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + timeout_s
+    late = []
+    for topic, pub in pubs.items():
+        left = max(end - time.monotonic(), 0.0)
+        if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            late.append(topic)
+    return late
 
 
 def main(args: list[str] | None = None) -> int:
@@ -74,6 +99,9 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds of the bag")
     parser.add_argument("--delay", type=float, default=1.5, help="wait S seconds for discovery first (default 1.5)")
     parser.add_argument("--no-clock", action="store_true", help="do not publish /clock from the bag's time")
+    parser.add_argument("--ack-timeout", type=float, default=30.0, metavar="S",
+                        help="at the end, wait at most S seconds for reliable subscribers to acknowledge every "
+                             "message (default 30)")
     ns, ros_args = parser.parse_known_args(args)
     if not ns.rate > 0:
         print(f"error: --rate {ns.rate}: must be > 0", file=sys.stderr)
@@ -98,8 +126,10 @@ def main(args: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_term)
     rclpy.init(args=ros_args)
     node = rclpy.create_node("replay")
-    pubs = {t: node.create_publisher(cls, t, replay_qos(q), event_callbacks=quiet_publisher())
-            for t, (_, cls, q) in chosen.items()}
+    span = max((reader.end_time - reader.start_time) * 1e-9, 1e-9)
+    pubs = {t: node.create_publisher(cls, t, replay_qos(q, replay_depth(n, span, ns.rate)),
+                                     event_callbacks=quiet_publisher())
+            for t, (_, cls, q, n) in chosen.items()}
     clock_pub = None if ns.no_clock else node.create_publisher(Clock, CLOCK, CLOCK_QOS)
     sent = 0
     code = 0
@@ -124,11 +154,12 @@ def main(args: list[str] | None = None) -> int:
                 sent += 1
             if not ns.loop:
                 break
-        # Let reliable subscribers take the last messages.
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        # Reliable subscribers get every message: wait (bounded) until each has acknowledged the last one.
+        unacked = wait_acked(pubs, ns.ack_timeout)
         print(f"replayed {sent} messages on {len(pubs)} topics from {ns.bag}", flush=True)
+        if unacked:
+            print(f"warning: not acknowledged within {ns.ack_timeout:g} s by every subscriber: "
+                  f"{', '.join(unacked)}", file=sys.stderr)
     except BagError as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
