@@ -123,7 +123,7 @@ def reference_loop(n: int = 5, steps: int = 500) -> dict:
 
 
 def ros_figures(duration: float) -> dict:
-    from auv_sim.bringup import BringupError, acquire_domain, run_mission
+    from auv_sim.bringup import BringupError, MissionOptions, acquire_domain, run_mission
 
     out: dict = {}
     # (name, vehicles, real time, all controllers in one process)
@@ -137,8 +137,9 @@ def ros_figures(duration: float) -> dict:
             lock = acquire_domain()
             try:
                 with tempfile.TemporaryDirectory() as tmp:
-                    m = run_mission(scenario(n, duration), Path(tmp), lock.domain, realtime=realtime,
-                                    duration=duration, figures=False, quiet=True, one_process=one_process)
+                    m = run_mission(scenario(n, duration), Path(tmp), lock.domain,
+                                    MissionOptions(realtime=realtime, duration=duration, figures=False, quiet=True,
+                                                   one_process=one_process))
                 break
             except BringupError as exc:
                 failures.append(str(exc).splitlines()[-1].strip())

@@ -12,7 +12,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from auv_formation.ros import RECORD_QOS, SIM_STATUS_TOPIC, Topics, to_ns, vehicle_name
+from auv_formation.ros import RECORD_QOS, SIM_STATUS_TOPIC, Topics, cdr_header_stamp, to_ns, vehicle_name
 from auv_sim.monitor import RecordBuilder, odometry_fields, status_values
 
 
@@ -22,6 +22,8 @@ class MonitorNode(Node):
     def __init__(self, n: int, **kwargs) -> None:
         super().__init__("monitor", **kwargs)
         self.raw: dict[str, list[bytes]] = {}
+        self.newest: dict[str, int] = {}
+        """Per topic, the header stamp [ns] of the newest message received (read from its CDR bytes)."""
         self.subs: dict = {}
         self.kind: dict[str, tuple[str, type]] = {}
         self.sim_status: dict[str, str] = {}
@@ -34,8 +36,24 @@ class MonitorNode(Node):
 
     def _subscribe(self, name: str, topic: str, msg_type: type) -> None:
         store = self.raw.setdefault(topic, [])
+        newest = self.newest
+
+        def keep(raw: bytes) -> None:
+            store.append(raw)
+            stamp = cdr_header_stamp(raw)
+            if stamp > newest.get(topic, -1):
+                newest[topic] = stamp
+
         self.kind[topic] = (name, msg_type)
-        self.subs[topic] = self.create_subscription(msg_type, topic, store.append, RECORD_QOS, raw=True)
+        self.subs[topic] = self.create_subscription(msg_type, topic, keep, RECORD_QOS, raw=True)
+
+    def step_stamp(self) -> int:
+        """Stamp [ns] of the newest step the simulator has published (its newest ground truth), -1 before any."""
+        return max((self.newest.get(Topics(nm).ground_truth, -1) for nm in self.names), default=-1)
+
+    def answered(self, name: str) -> int:
+        """Stamp [ns] of the newest step vehicle ``name``'s controller has answered (its status), -1 before any."""
+        return self.newest.get(Topics(name).status, -1)
 
     def matched(self, topics: list[str]) -> bool:
         """Whether our subscriptions to ``topics`` are matched to at least one publisher each."""

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from auv_sim import shm
 from auv_sim.scenario import load_scenario
 from auv_sim.study import run_study
 
@@ -125,13 +126,35 @@ def test_ctrl_c_stops_every_process_it_started(tmp_path):
 def test_a_dead_controller_fails_the_mission_and_is_named(tmp_path):
     out = tmp_path / "dead"
     p = bringup("--out", str(out), "--duration", "300")
-    wait_for_line(p, "flying the mission", 120)
+    seen = wait_for_line(p, "flying the mission", 120)
+    domain = int(seen.split("ROS_DOMAIN_ID=")[1].split()[0])
     pids = json.loads((out / "pids.json").read_text())
     os.kill(pids["auv2"], signal.SIGKILL)
     p.wait(timeout=60)
     stderr = p.stderr.read()
     assert p.returncode == 1
     assert "auv2 exited with code -9" in stderr
+    assert not [name for name, pid in pids.items() if alive(pid)]
+    assert not shm.stale_files({domain}, min_age_s=0.0)       # nothing of the mission left in /dev/shm
+
+
+def test_a_frozen_controller_ends_the_mission_within_the_stall_timeout_naming_it(tmp_path):
+    out = tmp_path / "frozen"
+    p = bringup("--out", str(out), "--duration", "300", "--stall-timeout", "5")
+    wait_for_line(p, "flying the mission", 120)
+    time.sleep(1.0)
+    pids = json.loads((out / "pids.json").read_text())
+    os.kill(pids["auv3"], signal.SIGSTOP)
+    t0 = time.monotonic()
+    p.wait(timeout=60)
+    ended = time.monotonic() - t0
+    stderr = p.stderr.read()
+    assert p.returncode == 1
+    assert ended < 5 + 5, f"took {ended:.1f} s after the freeze"       # the timeout, and stopping everything
+    first = stderr.strip().splitlines()[0]
+    assert first.startswith("error: mission stalled: sim time has not advanced for 5 s")
+    assert "waits for the command of auv3" in first
+    assert "auv3.log:" in stderr                                        # the tail of its log
     assert not [name for name, pid in pids.items() if alive(pid)]
 
 
@@ -146,7 +169,7 @@ def test_bad_config_exits_2_without_starting_anything(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_restart_on_crash_brings_a_killed_controller_back_and_the_mission_passes(tmp_path):
+def test_restart_on_crash_brings_a_killed_controller_back_and_the_mission_passes(tmp_path, load):
     # A scripted controller_crash fault kills auv2's process at t = 12 s; --restart-on-crash starts it
     # again, it resynchronises with the lockstep simulator (which resends the step it missed) and the
     # fleet still meets the specification.
@@ -162,6 +185,7 @@ def test_restart_on_crash_brings_a_killed_controller_back_and_the_mission_passes
     assert m["resent_steps"] >= 1
     assert "resynchronised" in (out / "auv2.log").read_text()
     assert m["funnel_violations"] == 0 and m["min_pair_distance_m"] > 0.4
+    assert not shm.stale_files({m["domain_id"]}, min_age_s=0.0)     # the killed process's files are gone
 
 
 def test_one_process_bringup_puts_every_controller_in_one_process_and_meets_the_specification(tmp_path):
