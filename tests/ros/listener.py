@@ -1,4 +1,5 @@
-"""A subscriber in its own process (for replay tests): records arrival times, stamps and its sim clock."""
+"""A subscriber in its own process (for replay tests): records arrival times, stamps and its sim clock, for at
+most the given seconds or until 3 s pass without a message."""
 
 import json
 import sys
@@ -21,7 +22,7 @@ def main() -> None:
         (time.monotonic(), to_ns(m.header.stamp), node.get_clock().now().nanoseconds)), RECORD_QOS)
     print("ready", flush=True)
     end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    while time.monotonic() < end and not (got and time.monotonic() - got[-1][0] > 3.0):   # (or 3 s quiet)
         rclpy.spin_once(node, timeout_sec=0.05)
     with open(out, "w") as f:
         json.dump(got, f)

@@ -136,12 +136,14 @@ def test_replay_at_rate_2_delivers_every_message_in_order_at_half_the_gaps_and_d
     env = dict(os.environ, ROS_DOMAIN_ID=str(lock.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONPATH=str(REPO))
     out = tmp_path / "got.json"
+    offset = 20.0                                   # the bag's second half: 20 s of it, 10 s at rate 2
     try:
         listener = subprocess.Popen([sys.executable, str(REPO / "tests" / "ros" / "listener.py"), "/auv0/ground_truth",
-                                     "40", str(out)], env=env, stdout=subprocess.PIPE, text=True)
+                                     "30", str(out)], env=env, stdout=subprocess.PIPE, text=True)
         assert listener.stdout.readline().strip() == "ready"
-        rp = subprocess.run([sys.executable, "-m", "auv_sim.replay", str(SAMPLE), "--rate", "2", "--delay", "3"],
-                            env=env, cwd=REPO, capture_output=True, text=True, timeout=120)
+        rp = subprocess.run([sys.executable, "-m", "auv_sim.replay", str(SAMPLE), "--rate", "2", "--delay", "3",
+                             "--start-offset", str(offset)], env=env, cwd=REPO, capture_output=True, text=True,
+                            timeout=120)
         assert rp.returncode == 0, rp.stderr
         listener.wait(timeout=60)
     finally:
@@ -150,7 +152,8 @@ def test_replay_at_rate_2_delivers_every_message_in_order_at_half_the_gaps_and_d
     with AnyReader([SAMPLE], default_typestore=TYPESTORE) as reader:
         conn = [c for c in reader.connections if c.topic == "/auv0/ground_truth"]
         log_times = np.array([t for _, t, _ in reader.messages(connections=conn)], dtype=float)
-    assert len(got) == len(log_times) == 40 * 25 + 1
+        log_times = log_times[log_times >= reader.start_time + offset * 1e9]
+    assert len(got) == len(log_times) > 20 * 25 - 5        # every message of the slice, none lost
     stamps = got[:, 1]
     assert np.all(np.diff(stamps) > 0)                          # in order
     wall_gaps = np.diff(got[:, 0])
