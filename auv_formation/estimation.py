@@ -56,7 +56,7 @@ from auv_formation.control import ConditionerSpec, Measurements, phasor, rotate
 STREAMS = ("neighbour", "dvl", "imu", "depth", "usbl")
 GRAVITY = 9.80665
 """Standard gravity [m/s^2]; a level accelerometer at rest reads -GRAVITY on its (down) z axis (specific
-force). The one value of g in the project (also the pressure-depth conversion of :mod:`auv_formation.ros`)."""
+force). The one value of g in the project (also the pressure-depth conversion of :mod:`auv_formation.conventions`)."""
 ACCEL_HISTORY = 32
 """IMU samples kept to propagate the DVL (1.3 s at 25 Hz: more than any DVL latency plus period)."""
 REASONS = ("non_finite", "out_of_order", "future", "frame", "implausible", "malformed")

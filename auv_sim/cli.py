@@ -96,3 +96,4 @@ def finish_report(m: dict, rec, out: Path, title: str, figures: bool = True, as_
     if as_json:
         print(json_line(m))
     return EXIT_OK if m["spec"]["passed"] else EXIT_SPEC_FAILED
+

@@ -169,7 +169,7 @@ def status_values(msg) -> tuple[str | None, dict[str, str]]:
 
 def odometry_fields(msg) -> tuple[tuple, float, tuple, float]:
     """(position, yaw, body velocity, yaw rate) of a ground-truth Odometry."""
-    from auv_formation.ros import quaternion_to_yaw
+    from auv_formation.conventions import quaternion_to_yaw
 
     p = msg.pose.pose.position
     q = msg.pose.pose.orientation

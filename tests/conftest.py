@@ -14,7 +14,7 @@ def load(request):
     if request.param == "idle":
         yield None
         return
-    from auv_sim.soak import CpuHog
+    from auv_sim.ros.soak import CpuHog
 
     with CpuHog(os.cpu_count() or 2) as hog:
         yield hog

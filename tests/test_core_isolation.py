@@ -1,16 +1,41 @@
-"""The numpy core must never import rclpy (it runs in batch studies, tests and on machines without ROS)."""
+"""One rule over the whole tree: nothing outside a ``ros`` subpackage imports rclpy (the numpy core runs in
+batch studies, tests and on machines without ROS). The modules are found by walking the packages."""
 
+import pkgutil
 import subprocess
 import sys
 
-CORE = ["auv_formation.graph", "auv_formation.performance", "auv_formation.control", "auv_formation.trajectory",
-        "auv_formation.formation", "auv_formation.config", "auv_sim.model", "auv_sim.current", "auv_sim.sensors",
-        "auv_sim.scenario", "auv_sim.engine", "auv_sim.metrics", "auv_sim.study", "auv_sim.figures"]
+import auv_formation
+import auv_sim
+
+ROS_TOP = ("rclpy", "rmw", "rosidl_runtime_py")
 
 
-def test_core_modules_do_not_import_rclpy():
-    code = ("import sys\n" + "".join(f"import {m}\n" for m in CORE)
-            + "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py', 'rmw')]\n"
-            + "print(','.join(bad))\n")
+def outside_ros() -> list[str]:
+    found = []
+    for pkg in (auv_formation, auv_sim):
+        for mod in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
+            if ".ros" not in mod.name and not mod.name.endswith(".ros"):
+                found.append(mod.name)
+    return sorted(found)
+
+
+def test_the_walk_finds_the_core_and_the_command_shims():
+    mods = outside_ros()
+    assert len(mods) > 25
+    for expected in ("auv_formation.control", "auv_formation.conventions", "auv_formation.streams", "auv_sim.engine",
+                     "auv_sim.bags.io", "auv_sim.bags.report", "auv_sim.bringup", "auv_formation.controller"):
+        assert expected in mods
+
+
+def test_no_module_outside_a_ros_subpackage_imports_rclpy():
+    code = ("import importlib, sys\n"
+            f"bad = {{}}\nfor name in {outside_ros()!r}:\n"
+            "    importlib.import_module(name)\n"
+            f"    hit = [m for m in sys.modules if m.split('.')[0] in {ROS_TOP!r}]\n"
+            "    if hit:\n"
+            "        bad[name] = hit[0]\n"
+            "        break\n"
+            "print(bad)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert r.stdout.strip() == ""
+    assert r.stdout.strip() == "{}", r.stdout

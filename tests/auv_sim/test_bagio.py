@@ -6,7 +6,7 @@ import signal
 import pytest
 from rosbags.highlevel import AnyReader
 
-from auv_sim.bagio import TYPESTORE, BagWriter, deferring_handler, qos_dict
+from auv_sim.bags.io import TYPESTORE, BagWriter, deferring_handler, qos_dict
 
 
 def test_a_signal_during_a_write_is_held_until_the_write_is_complete(tmp_path):

@@ -3,7 +3,7 @@
 import fcntl
 import os
 
-from auv_sim import shm
+from auv_sim.ros import shm
 
 
 def _touch(d, *names):

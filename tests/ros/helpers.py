@@ -9,9 +9,9 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from auv_formation.params import flatten
-from auv_formation import ros
-from auv_formation.ros import make_executor
-from auv_sim.bringup import acquire_domain
+from auv_formation.ros import executor
+from auv_formation.ros.executor import make_executor
+from auv_sim.ros.bringup import acquire_domain
 
 
 @contextmanager
@@ -43,4 +43,4 @@ def controller_overrides(params: dict, i: int) -> list[Parameter]:
 
 def spin_until(ex, condition, timeout_s: float = 10.0) -> bool:
     """Spin ``ex`` until ``condition()`` holds, at most ``timeout_s`` of wall time (the suite's own bound)."""
-    return ros.spin_until(ex, condition, timeout_s, slice_s=0.02)
+    return executor.spin_until(ex, condition, timeout_s, slice_s=0.02)

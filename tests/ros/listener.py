@@ -10,7 +10,8 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from auv_formation.ros import RECORD_QOS, to_ns
+from auv_formation.ros.messages import to_ns
+from auv_formation.ros.qos import RECORD_QOS
 
 
 def main() -> None:

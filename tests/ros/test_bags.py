@@ -16,9 +16,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from auv_sim.bagio import TYPESTORE, BagWriter, qos_dict
-from auv_sim.bringup import acquire_domain
-from auv_sim.report import report
+from auv_sim.bags.io import TYPESTORE, BagWriter, qos_dict
+from auv_sim.ros.bringup import acquire_domain
+from auv_sim.bags.report import report
 
 from .test_bringup import bringup, wait_for_line
 

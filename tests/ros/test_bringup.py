@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from auv_sim import shm
+from auv_sim.ros import shm
 from auv_sim.scenario import load_scenario
 from auv_sim.study import run_study
 

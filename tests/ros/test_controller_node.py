@@ -10,11 +10,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, Imu
 
 from auv_formation.control import FormationController, Measurements
-from auv_formation.controller import FormationControllerNode
+from auv_formation.ros.controller import FormationControllerNode
 from auv_formation.errors import ConfigError
-from auv_formation.ros import (COMMAND_QOS, RECORD_QOS, SENSOR_QOS, Topics, body_frame, depth_to_pressure, to_ns,
-                               to_time, yaw_to_quaternion)
-from auv_sim.rosparams import ros_parameters
+from auv_formation.conventions import body_frame, depth_to_pressure, Topics, yaw_to_quaternion
+from auv_formation.ros.messages import to_ns, to_time
+from auv_formation.ros.qos import COMMAND_QOS, RECORD_QOS, SENSOR_QOS
+from auv_sim.ros.params import ros_parameters
 from auv_sim.scenario import load_scenario
 
 from .helpers import controller_overrides, ros_context, spin_until
@@ -429,7 +430,7 @@ _EVENT = hs.tuples(hs.sampled_from(["neighbour", "dvl", "imu", "pressure", "usbl
 
 
 def _hostile(node, kind, vals, ns, good_frame, idx):
-    from auv_formation.ros import WORLD_FRAME
+    from auv_formation.conventions import WORLD_FRAME
     stamp = to_time(max(ns, 0))
     frame = (WORLD_FRAME if kind == "usbl" else node.frame) if good_frame else "somewhere_else"
     if kind in ("neighbour", "usbl"):

@@ -5,12 +5,12 @@ import time
 import numpy as np
 import pytest
 
-from auv_formation.controller import FormationControllerNode
-from auv_sim.live import MonitorNode
+from auv_formation.ros.controller import FormationControllerNode
+from auv_sim.ros.live import MonitorNode
 from auv_sim.metrics import compute_metrics
-from auv_sim.rosparams import ros_parameters
+from auv_sim.ros.params import ros_parameters
 from auv_sim.scenario import load_scenario
-from auv_sim.simulator import SimulatorNode, run_lockstep, wait_for_graph
+from auv_sim.ros.simulator import SimulatorNode, run_lockstep, wait_for_graph
 from auv_sim.study import run_study
 
 from .helpers import controller_overrides, overrides, ros_context, spin_until

@@ -1,4 +1,5 @@
-"""auv_formation.ros: the executor every process spins, and reading a PoseArray from its CDR bytes."""
+"""The executor every process spins (auv_formation.ros.executor), and reading a PoseArray from its CDR bytes
+(auv_formation.cdr)."""
 
 import struct
 
@@ -9,7 +10,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import serialize_message
 
 from auv_formation.errors import ConfigError, MeasurementError
-from auv_formation.ros import make_executor, pose_array_positions
+from auv_formation.cdr import pose_array_positions
+from auv_formation.ros.executor import make_executor
 
 from .helpers import ros_context
 

@@ -11,12 +11,13 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, Imu
 
-from auv_formation.controller import FormationControllerNode
-from auv_formation.ros import (CLOCK_QOS, COMMAND_QOS, RECORD_QOS, SENSOR_QOS, Topics, pressure_to_depth,
-                               quaternion_to_yaw, to_ns, to_time)
-from auv_sim.rosparams import ros_parameters
+from auv_formation.ros.controller import FormationControllerNode
+from auv_formation.conventions import pressure_to_depth, quaternion_to_yaw, Topics
+from auv_formation.ros.messages import to_ns, to_time
+from auv_formation.ros.qos import CLOCK_QOS, COMMAND_QOS, RECORD_QOS, SENSOR_QOS
+from auv_sim.ros.params import ros_parameters
 from auv_sim.scenario import load_scenario
-from auv_sim.simulator import SimulatorNode, run_lockstep
+from auv_sim.ros.simulator import SimulatorNode, run_lockstep
 
 from .helpers import controller_overrides, overrides, ros_context, spin_until
 

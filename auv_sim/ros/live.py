@@ -12,7 +12,10 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from auv_formation.ros import RECORD_QOS, SIM_STATUS_TOPIC, Topics, cdr_header_stamp, to_ns, vehicle_name
+from auv_formation.cdr import cdr_header_stamp
+from auv_formation.conventions import SIM_STATUS_TOPIC, Topics, vehicle_name
+from auv_formation.ros.messages import to_ns
+from auv_formation.ros.qos import RECORD_QOS
 from auv_sim.monitor import RecordBuilder, odometry_fields, status_values
 
 
