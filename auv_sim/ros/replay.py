@@ -1,6 +1,7 @@
 """Replay a Jazzy rosbag2 MCAP bag onto live topics, as if the fleet were flying.
 
-    python -m auv_sim.replay BAG [--rate R] [--loop] [--topics T ...] [--start-offset S] [--delay S] [--no-clock]
+    python -m auv_sim.replay BAG [--rate R] [--loop] [--topics T ...] [--start-offset S] [--delay S]
+                             [--wait-for-subscribers S] [--no-clock]
 
 Every message is published on its original topic with its original type, in
 log-time order, paced by the wall clock at ``--rate`` times the recorded
@@ -8,7 +9,8 @@ speed, with QoS adapted from the recorded offers (reliable and/or
 transient-local when every recorded publisher offered it). ``/clock`` is
 published from the bag's time (a recorded ``/clock`` is skipped, like
 ``ros2 bag play --clock``), so nodes with ``use_sim_time`` run against it.
-Before the first message it waits ``--delay`` seconds for discovery (or the
+Before the first message it waits ``--delay`` seconds for discovery (with
+``--wait-for-subscribers S``, first until every replayed topic has a subscriber; or the
 first messages would reach nobody). Messages are published as recorded
 (serialized CDR, never deserialized). Bags this project did not write work
 too, if they hold common_interfaces types; anything else is refused with a
@@ -98,6 +100,9 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--topics", nargs="+", help="replay only these topics")
     parser.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds of the bag")
     parser.add_argument("--delay", type=float, default=1.5, help="wait S seconds for discovery first (default 1.5)")
+    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                        help="first wait (at most S seconds) until every replayed topic has a subscriber, e.g. a "
+                             "recorder that must get every message (default 0: do not wait)")
     parser.add_argument("--no-clock", action="store_true", help="do not publish /clock from the bag's time")
     parser.add_argument("--ack-timeout", type=float, default=30.0, metavar="S",
                         help="at the end, wait at most S seconds for reliable subscribers to acknowledge every "
@@ -135,16 +140,28 @@ def main(args: list[str] | None = None) -> int:
     sent = 0
     code = 0
     try:
+        if ns.wait_for_subscribers:
+            # Discovery under load can take longer than any fixed delay: wait until every replayed topic
+            # has a matched subscriber, so a reliable subscriber gets the first message too.
+            waiting = time.monotonic() + ns.wait_for_subscribers
+            while time.monotonic() < waiting and not all(p.get_subscription_count() for p in pubs.values()):
+                rclpy.spin_once(node, timeout_sec=0.05)
+            lonely = [t for t, p in pubs.items() if not p.get_subscription_count()]
+            if lonely:
+                print(f"warning: no subscriber after {ns.wait_for_subscribers:g} s on {', '.join(lonely)}; "
+                      f"replaying anyway", file=sys.stderr)
         end = time.monotonic() + ns.delay
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
         start_ns = int(reader.start_time + ns.start_offset * 1e9)
         while True:
-            t0_wall = time.monotonic()
+            t0_wall = None
             last_clock = None
             for topic, _, log_ns, raw in messages(reader, set(chosen)):
                 if log_ns < start_ns:
                     continue
+                if t0_wall is None:             # (the clock starts at the first message replayed, after the
+                    t0_wall = time.monotonic()  # messages before --start-offset have been read past)
                 delay = t0_wall + (log_ns - start_ns) * 1e-9 / ns.rate - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)

@@ -158,8 +158,14 @@ def test_replay_at_rate_2_delivers_every_message_in_order_at_half_the_gaps_and_d
     assert np.all(np.diff(stamps) > 0)                          # in order
     wall_gaps = np.diff(got[:, 0])
     rec_gaps = np.diff(log_times) * 1e-9
-    assert np.median(wall_gaps) / np.median(rec_gaps) == pytest.approx(0.5, rel=0.10)
     assert wall_gaps.sum() / rec_gaps.sum() == pytest.approx(0.5, rel=0.10)
+    # Each message arrives on the bag's timeline at half speed (the same schedule, not just the same total).
+    schedule = got[0, 0] + (log_times - log_times[0]) * 1e-9 / 2
+    assert np.median(np.abs(got[:, 0] - schedule)) < 0.05
+    if load is None:
+        # Idle, gap by gap too. (Under load the listener itself is starved and takes messages in bursts, so
+        # its arrival gaps no longer measure the replayer's pacing; the schedule above still does.)
+        assert np.median(wall_gaps) / np.median(rec_gaps) == pytest.approx(0.5, rel=0.10)
     # The listener's sim clock follows the bag's time (within one recorded step).
     assert np.median(np.abs(got[:, 2] - stamps)) <= 40e6
 
@@ -233,11 +239,12 @@ def test_standalone_recorder_records_a_running_system(tmp_path, load):
     out = tmp_path / "rerecorded"
     topics = ["/auv0/ground_truth", "/auv1/formation_status", "/auv2/neighbours/auv3"]
     try:
-        rec = subprocess.Popen([sys.executable, "-m", "auv_sim.record", "--out", str(out), "--duration", "20",
+        rec = subprocess.Popen([sys.executable, "-m", "auv_sim.record", "--out", str(out), "--duration", "300",
                                 "--topics", *topics, "/clock"], env=env, cwd=REPO, stdout=subprocess.PIPE, text=True)
         assert "recording into" in rec.stdout.readline()
-        rp = subprocess.run([sys.executable, "-m", "auv_sim.replay", str(SAMPLE), "--rate", "4", "--delay", "3",
-                             "--topics", *topics], env=env, cwd=REPO, capture_output=True, text=True, timeout=120)
+        rp = subprocess.run([sys.executable, "-m", "auv_sim.replay", str(SAMPLE), "--rate", "4", "--delay", "0.5",
+                             "--wait-for-subscribers", "60", "--topics", *topics], env=env, cwd=REPO,
+                            capture_output=True, text=True, timeout=180)
         assert rp.returncode == 0, rp.stderr
         rec.send_signal(signal.SIGINT)
         rec.wait(timeout=60)
