@@ -81,8 +81,8 @@ def controller_cost(n: int, steps: int = 400) -> dict:
     sc = scenario(n, 10.0)
     sim = Simulation(sc)
     sim._ref = sc.trajectory.sample(np.arange(steps + 1) * sc.control_period)[:2]
-    water = sim._water_table(np.array([0.0]))[0]
-    m, _ = sim.sensors.measure(sim.x, water)
+    sim.fleet.prepare(1)
+    m, _ = sim.fleet.measure()
     ctrl = sim.controller
     sim._k = 0
     ctrl.step(0.0, m)
@@ -114,9 +114,9 @@ def reference_loop(n: int = 5, steps: int = 500) -> dict:
     t1 = time.perf_counter()
     x = sim.x.copy()
     ww = np.zeros((2, n))
-    uu = sim.plant.input_acceleration(np.zeros((4, n)))
+    uu = sim.fleet.plant.input_acceleration(np.zeros((4, n)))
     for _ in range(steps):
-        x = rk4_step(dynamics_accel, 0.0, x, h, uu, sim.plant, (ww, ww, ww))
+        x = rk4_step(dynamics_accel, 0.0, x, h, uu, sim.fleet.plant, (ww, ww, ww))
     wall_vec = time.perf_counter() - t1
     return {"vehicles": n, "vehicle_steps_per_s": n * steps / wall, "vectorised_vehicle_steps_per_s": n * steps / wall_vec,
             "rtf_plant_only": steps * h / wall}

@@ -16,8 +16,6 @@ controller node does with its messages.
 
 from __future__ import annotations
 
-import dataclasses
-
 import time
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -28,9 +26,10 @@ from auv_formation.control import FormationController
 from auv_formation.estimation import MeasurementConditioner
 from auv_sim.current import OceanCurrent
 from auv_sim.metrics import RunRecord
-from auv_sim.model import U, LBV150Params, PlantArrays, dynamics_accel, ground_velocity, integrate, relative_velocity
+from auv_sim.model import ground_velocity
+from auv_sim.plant import FleetPlant
 from auv_sim.scenario import Scenario
-from auv_sim.sensors import SensorModel, SensorSuite, feed, specific_force
+from auv_sim.sensors import SensorSuite, feed
 
 
 @dataclass
@@ -114,43 +113,21 @@ class BatchMetrics:
 class Simulation:
     """A fleet, or ``runs`` independent fleets, under decentralized control.
 
-    ``run()`` returns a :class:`Log` (one run) or :class:`BatchMetrics` (a batch).
-    Per-run variation (initial states, currents, plants, sensor noise) comes from
-    ``seeds`` (one per run) and ``plant_perturbation`` (each Table 1 coefficient
-    scaled by up to +-that fraction, per vehicle).
+    ``run()`` returns a :class:`Log` (one run) or :class:`BatchMetrics` (a batch). The physics, water,
+    thrusters and sensors are a :class:`~auv_sim.plant.FleetPlant` (the same one the ROS simulator node
+    drives); per-run variation (initial states, currents, plants, sensor noise) comes from ``seeds``
+    (one per run) and ``plant_perturbation`` (each Table 1 coefficient scaled by up to +-that fraction,
+    per vehicle).
     """
 
     def __init__(self, scenario: Scenario, x0: np.ndarray | None = None, current: OceanCurrent | None = None,
                  runs: int | None = None, seeds: list[int] | None = None, plant_perturbation: float = 0.0) -> None:
         sc = self.sc = scenario
         self.runs = runs
-        B = () if runs is None else (runs,)
-        self.B = B
+        self.fleet = FleetPlant(sc, x0=x0, runs=runs, seeds=seeds, plant_perturbation=plant_perturbation,
+                                current=current)
+        B = self.B = self.fleet.B
         n = sc.n
-        seeds = list(seeds) if seeds is not None else ([sc.seed] if runs is None else [sc.seed + k for k in range(runs)])
-        if runs is not None and len(seeds) != runs:
-            raise ValueError("one seed per run")
-        self.seeds = seeds
-        if runs is None:
-            self.currents = [current if current is not None else OceanCurrent(sc.current, np.random.default_rng(seeds[0] + 1))]
-            start = sc.initial_state() if x0 is None else np.array(x0, dtype=float)
-            params: LBV150Params = sc.plant
-        else:
-            self.currents = [OceanCurrent(sc.current, np.random.default_rng(s + 1)) for s in seeds]
-            start = np.stack([sc.initial_state(np.random.default_rng(s)) for s in seeds], axis=1) if x0 is None else x0
-            params = sc.plant
-        if plant_perturbation:
-            # Each run's plant from its own seed, so any run of a batch can be flown again alone.
-            drawn = [sc.plant.perturbed(np.random.default_rng(s + 2), plant_perturbation, (n,)) for s in seeds]
-            if runs is None:
-                params = drawn[0]
-            else:
-                params = LBV150Params(**{f.name: np.stack([getattr(d, f.name) for d in drawn])
-                                         for f in dataclasses.fields(LBV150Params)})
-        self.plant = PlantArrays(params, B + (n,))
-        water0 = self._water_table(np.array([0.0]))[0]
-        self.x = start.copy()
-        self.x[4:] = relative_velocity(start[3], start[4:], water0)
         g = sc.formation.graph
         self.owner, self.other, self.row = g.half_edges()
         leader = np.zeros(n, dtype=bool)
@@ -159,106 +136,77 @@ class Simulation:
         self.controller = FormationController(sc.controller, self.owner, sc.formation.d_star()[self.row], leader,
                                               reference=self._reference, batch_shape=B,
                                               upstream=g.upstream(sc.leader))
-        self.sensors = SensorModel(self.owner, self.other, n, sc.controller.funnel.sensing_range)
         self.ideal = sc.sensors.ideal and not sc.controller.measurements.filter
         if not self.ideal:
-            self.suite = SensorSuite(sc.sensors, self.sensors, n, sc.control_period,
-                                     [np.random.default_rng(s + 3) for s in seeds] if B else
-                                     np.random.default_rng(seeds[0] + 3), batch_shape=B)
+            if self.fleet.suite is None:        # ideal sensors, filtered measurements: the suite delivers as is
+                self.fleet.suite = SensorSuite(sc.sensors, self.fleet.sensors, n, sc.control_period,
+                                               [np.random.default_rng(s + 3) for s in self.fleet.seeds] if B else
+                                               np.random.default_rng(self.fleet.seeds[0] + 3), batch_shape=B)
             self.conditioner = MeasurementConditioner(sc.controller.measurements, n, self.owner, batch_shape=B)
-        self.limits = sc.thrusters.limits().reshape((4,) + (1,) * (len(B) + 1)) * np.ones((4,) + B + (n,))
-        self.faults = [f for f in sc.faults if f.kind == "thrusters_off"]
+
+    @property
+    def x(self) -> np.ndarray:
+        """The fleet's state now (8, *B, n) (see :mod:`auv_sim.model`)."""
+        return self.fleet.x
 
     def _reference(self, t: float):
         k = self._k
         return self._ref[0][k], self._ref[1][k]
 
-    def _water_table(self, t: np.ndarray) -> np.ndarray:
-        """Water at times ``t`` (S,) for every run, shaped (S, 2, *B, n) [m/s]."""
-        n = self.sc.n
-        if self.runs is None:
-            w = self.currents[0].velocity(t)[:, :2]                          # (S, 2)
-            return np.ascontiguousarray(np.repeat(w[:, :, None], n, axis=2))
-        w = np.stack([c.velocity(t)[:, :2] for c in self.currents], axis=2)  # (S, 2, R)
-        return np.ascontiguousarray(np.repeat(w[..., None], n, axis=3))
-
     def run(self, duration: float | None = None):
         sc = self.sc
+        fleet = self.fleet
         T = sc.duration if duration is None else duration
         dt_c = sc.control_period
-        sub = sc.substeps
-        h = dt_c / sub
         K = int(round(T / dt_c)) + 1
-        n, H, dims = sc.n, len(self.owner), sc.controller.dims
         t_grid = np.arange(K) * dt_c
         p_ref, v_ref, _ = sc.trajectory.sample(t_grid)
         self._ref = (p_ref, v_ref)
-        # Water at every RK4 stage time (t, t + h/2, t + h of each physics step).
-        t_stage = np.arange(2 * (K - 1) * sub + 1) * (0.5 * h)
-        water = self._water_table(t_stage)
+        fleet.prepare(K - 1)
         batch = self.runs is not None
-        sink = _BatchSink(self, K, t_grid, p_ref) if batch else _LogSink(self, K, t_grid, p_ref, v_ref, water, sub)
+        sink = _BatchSink(self, K, t_grid, p_ref) if batch else _LogSink(self, K, t_grid, p_ref, v_ref, fleet)
         ctrl = self.controller
-        measure = self.sensors.measure
-        plant = self.plant
-        limits = self.limits
-        fault_start = [(f.vehicle, f.at_s) for f in self.faults]
-        # The controller never asks for more than its limits; the plant clamps only when its thrusters are weaker.
-        ctrl_limits = np.array([*sc.controller.limits.max_force, sc.controller.limits.max_torque])
-        clamp = bool(np.any(sc.thrusters.limits() < ctrl_limits))
+        sensors = fleet.sensors
         avoid_radius = sc.controller.avoidance.radius
         sonar_range = sc.sensors.proximity_range
 
-        x = self.x
-        u_prev = plant.input_acceleration(np.zeros((4,) + x.shape[1:]))      # thrusters idle before the start
         start = time.perf_counter()
         for k in range(K):
             self._k = k
             t = float(t_grid[k])
-            i0 = 2 * k * sub
             if self.ideal:
-                m, _ = measure(x, water[i0])
+                m, _ = fleet.measure()
                 health = None
             else:
-                # What the accelerometers read now: the dynamics under the command held until now.
-                force = specific_force(x, dynamics_accel(t, x, u_prev, plant, water[i0])[U:])
-                deliveries, _ = self.suite.sample(t, x, water[i0], force)
+                deliveries, _ = fleet.sample()
                 feed(self.conditioner, deliveries, t)
                 m, health = self.conditioner.measurements(t)
             if avoid_radius:
                 if self.ideal:       # measure() saw the true state: its closest pair decides
-                    if np.count_nonzero(self.sensors.pair_distances < avoid_radius):
-                        m.contacts, m.contacts_ok = self.sensors.contacts(x, sonar_range)
+                    if np.count_nonzero(sensors.pair_distances < avoid_radius):
+                        m.contacts, m.contacts_ok = fleet.contacts(sonar_range)
                 else:
-                    m.contacts, m.contacts_ok = self.sensors.contacts(x, sonar_range, needed_within=avoid_radius)
+                    m.contacts, m.contacts_ok = fleet.contacts(sonar_range, needed_within=avoid_radius)
             tau, st = ctrl.step(t, m, health)
-            sink.store(k, x, tau, st)
+            sink.store(k, fleet.x, tau, st)
             if k == K - 1:
                 break
-            u = tau.T if not batch else np.moveaxis(tau, -1, 0)
-            if clamp:
-                u = np.fmin(np.fmax(u, -limits), limits)                  # the thrusters saturate
-            for vehicle, at in fault_start:
-                if t >= at:
-                    u = u.copy()
-                    u[..., vehicle] = 0.0                                   # thrusters dead: it drifts
-            u = u_prev = plant.input_acceleration(u)
-            for j in range(sub):
-                i = i0 + 2 * j
-                x = integrate(dynamics_accel, t + j * h, x, h, u, plant, (water[i], water[i + 1], water[i + 2]))
+            fleet.actuate(tau.T if not batch else np.moveaxis(tau, -1, 0))
+            fleet.advance()
         wall = time.perf_counter() - start
-        self.x = x
         return sink.finish(wall)
 
 
 class _LogSink:
     """Full time series of one run."""
 
-    def __init__(self, sim: Simulation, K: int, t_grid, p_ref, v_ref, water, sub: int) -> None:
+    def __init__(self, sim: Simulation, K: int, t_grid, p_ref, v_ref, fleet: FleetPlant) -> None:
         sc = sim.sc
         n, H, dims = sc.n, len(sim.owner), sc.controller.dims
         self.sim = sim
         self.xs = np.empty((K, 8, n))
+        water = fleet._table
+        sub = fleet.sub
         self.water = water
         self.sub = sub
         self.log = Log(t=t_grid, eta=np.empty((K, n, 4)), nu=np.empty((K, n, 4)), tau=np.empty((K, n, 4)),

@@ -241,7 +241,7 @@ class Mission:
         # The bringup supervises the run (the stall watchdog); the simulator's own command timeout is the backstop.
         params["/simulator"]["ros__parameters"].update(
             wait_for_ground_truth_subscribers=True, exit_when_done=False,
-            wait_for_node="recorder" if opts.bag_path is not None else "",
+            wait_for="controllers recorder" if opts.bag_path is not None else "controllers",
             command_timeout_s=max(2.0 * opts.stall_timeout, 20.0))
         self.mission_start_ns = int(round(params["/**"]["ros__parameters"]["mission_start_s"] * 1e9))
         self.params_file = out / "params.yaml"

@@ -76,14 +76,14 @@ def test_a_controller_that_rejoins_with_a_backlog_of_resent_steps_resynchronises
                                                    parameter_overrides=controller_overrides(params, 2))
                 restarted["at"] = time.monotonic()
 
-        resend = sim.resend
+        resend = sim.lockstep.resend
 
-        def resend_then_maybe_start(i):
-            resend(i)
+        def resend_then_maybe_start(i, stamp_ns):
+            resend(i, stamp_ns)
             if "at" in restarted and ctrls[2] not in ex.get_nodes() and time.monotonic() - restarted["at"] > 1.2:
                 ex.add_node(ctrls[2])
 
-        sim.resend = resend_then_maybe_start
+        sim.lockstep.resend = resend_then_maybe_start
         run_lockstep(ex, sim, on_step=on_step)
         assert sim.finished
         assert sim.resent >= 4                    # several resends were queued before the new node spun

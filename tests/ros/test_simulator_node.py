@@ -79,20 +79,19 @@ def test_lockstep_simulator_waits_for_every_command_of_the_step():
         pubs = [fake.create_publisher(WrenchStamped, Topics(f"auv{i}").thrust, COMMAND_QOS) for i in range(5)]
         assert spin_until(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs))
         sim.publish_step(lockstep=True)
-        fut = sim.commands_future()
         for i in range(4):   # one vehicle stays silent
             w = WrenchStamped()
             w.header.stamp, w.header.frame_id = to_time(sim.t_ns), f"auv{i}/base_link_frd"
             w.wrench.force.x = 50.0   # beyond the thrusters: the plant saturates it
             pubs[i].publish(w)
-        spin_until(ex, fut.done, 1.0)
-        assert not fut.done() and sim.missing_commands() == ["auv4"]
+        spin_until(ex, sim.answered, 1.0)
+        assert not sim.answered() and sim.missing_commands() == ["auv4"]
         w = WrenchStamped()
         w.header.stamp, w.header.frame_id = to_time(sim.t_ns), "auv4/base_link_frd"
         pubs[4].publish(w)
-        spin_until(ex, fut.done, 2.0)
-        assert fut.done()
-        assert sim.tau[0, 0] == SC.controller.limits.max_force[0]
+        spin_until(ex, sim.answered, 2.0)
+        assert sim.answered()
+        assert sim.fleet.delivered(sim.tau)[0, 0] == SC.thrusters.max_force[0]     # the thrusters saturate it
 
 
 def test_each_controller_subscribes_only_to_its_own_sensor_topics_and_clock():
