@@ -54,7 +54,7 @@ def _type_name(t: Any) -> str:
 class Section:
     """One mapping of a config, read key by key with validation."""
 
-    def __init__(self, data: Any, path: str, record: dict | None = None) -> None:
+    def __init__(self, data: Any, path: str) -> None:
         if data is None:
             data = {}
         if not isinstance(data, dict):
@@ -62,8 +62,6 @@ class Section:
         self.data = data
         self.path = path
         self.used: set[str] = set()
-        self.record = record
-        """If a dict, every key read is recorded there with its default (a schema by introspection)."""
 
     def field(self, key: str) -> str:
         return f"{self.path}.{key}" if self.path else key
@@ -73,8 +71,6 @@ class Section:
 
     def raw(self, key: str, default: Any = _MISSING) -> Any:
         self.used.add(key)
-        if self.record is not None and default is not _MISSING and not isinstance(default, dict):
-            self.record[self.field(key)] = list(default) if isinstance(default, tuple) else default
         if key not in self.data:
             if default is _MISSING:
                 raise ConfigError(f"{self.field(key)}: required, missing; add it")
@@ -82,7 +78,7 @@ class Section:
         return self.data[key]
 
     def section(self, key: str) -> "Section":
-        return Section(self.raw(key, {}), self.field(key), self.record)
+        return Section(self.raw(key, {}), self.field(key))
 
     def number(self, key: str, default: Any = _MISSING, *, low: float | None = None, high: float | None = None,
                low_open: bool = False, high_open: bool = False, unit: str = "") -> float:

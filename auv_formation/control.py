@@ -31,12 +31,13 @@ still depends on that vehicle's measurements only (a tested property).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from auv_formation.errors import ConfigError
+from auv_formation.schema import option, section
 from auv_formation.performance import (DistanceFunnel, inside_distance_funnel, modulated_distance_error,
                                        modulated_velocity_error)
 from auv_formation.trajectory import Trajectory
@@ -57,20 +58,20 @@ def _finite(where: str, value: float, positive: bool = False, nonneg: bool = Fal
 class Gains:
     """Control gains of eqs. 10 and 15 (see README, "Gains", for why they differ from the paper's)."""
 
-    k_E: float = 0.015
+    k_E: float = option(0.015, "k_E", low=0, low_open=True)
     """Distance-law gain [m^2/s] (paper: 1, continuous time)."""
-    k_P: float = 2.0
+    k_P: float = option(2.0, "k_P", low=0, low_open=True)
     """Leader position gain [1/s] (paper: 5)."""
-    k_V: float = 14.0
+    k_V: float = option(14.0, "k_V", low=0, low_open=True)
     """Velocity-law gain [N m/s] (paper: 100)."""
-    k_I: float = 5.0
+    k_I: float = option(5.0, "k_I", low=0)
     """Followers' integral gain on their distance-law velocity [1/s] (0: the paper's law exactly)."""
-    k_F: float = 0.0
+    k_F: float = option(0.0, "k_F", low=0)
     """Followers' feedforward of their neighbours' mean velocity over ground, estimated from relative
     positions and their own DVL (needs ``measurements.filter``; 0: off, 1: full). It lets a follower
     move with its neighbours before a distance error builds up, so the distance gain can stay low
     enough for sensor noise and latency."""
-    k_Vi: float = 0.0
+    k_Vi: float = option(0.0, "k_Vi", low=0)
     """Integral gain of the velocity loop [N s/m per s] (0: the paper's law): the integral carries the
     drag, so the proportional (funnel) part can stay soft enough for DVL latency."""
 
@@ -91,13 +92,14 @@ class VelocityFunnelSpec:
     so the initial error lies strictly inside.
     """
 
-    rho_inf: tuple[float, float, float] = (0.4, 0.4, 0.4)
+    rho_inf: tuple[float, float, float] = option((0.4, 0.4, 0.4), "rho_inf_mps", "numbers", length=3, low=0,
+                                                 low_open=True, unit="m/s")
     """Steady-state widths (u, v, w) [m/s]."""
-    decay_rate: float = 0.5
+    decay_rate: float = option(0.5, "decay_rate_per_s", low=0, low_open=True, unit="1/s")
     """lambda_v [1/s]."""
-    initial_margin: float = 2.0
+    initial_margin: float = option(2.0, "initial_margin")
     """Factor (> 1) on the initial |velocity error|."""
-    initial_min: float = 0.6
+    initial_min: float = option(0.6, "initial_min_mps", low=0, low_open=True, unit="m/s")
     """Smallest initial width [m/s] (>= every rho_inf)."""
 
     def __post_init__(self) -> None:
@@ -122,11 +124,11 @@ class VelocityFunnelSpec:
 class YawSpec:
     """Heading control: align the body x axis with the commanded velocity."""
 
-    k_psi: float = 1.0
+    k_psi: float = option(1.0, "k_psi", low=0)
     """Proportional gain on the bearing of v_d [N m/rad]."""
-    k_r: float = 0.6
+    k_r: float = option(0.6, "k_r", low=0)
     """Yaw-rate damping [N m s/rad]."""
-    blend_speed: float = 0.1
+    blend_speed: float = option(0.1, "blend_speed_mps", low=0, low_open=True, unit="m/s")
     """Below this commanded speed [m/s] the heading term fades out (the bearing of a tiny v_d is noise)."""
 
     def __post_init__(self) -> None:
@@ -139,15 +141,15 @@ class YawSpec:
 class DepthSpec:
     """Depth PID for planar formations (paper: "stabilized close to 10 m by an independent fixed-gain PID")."""
 
-    target: float = 10.0
+    target: float = option(10.0, "target_m", unit="m")
     """Target depth [m, NED z]."""
-    k_p: float = 40.0
+    k_p: float = option(40.0, "k_p", low=0)
     """[N/m]."""
-    k_i: float = 8.0
+    k_i: float = option(8.0, "k_i", low=0)
     """[N/(m s)]."""
-    k_d: float = 30.0
+    k_d: float = option(30.0, "k_d", low=0)
     """On the measured heave rate [N s/m]."""
-    integral_limit: float = 5.0
+    integral_limit: float = option(5.0, "integral_limit_n", low=0, unit="N")
     """Anti-windup bound on the integral term's force [N]."""
 
     def __post_init__(self) -> None:
@@ -160,11 +162,12 @@ class DepthSpec:
 class Limits:
     """Command limits: what the controller asks for, never more."""
 
-    max_speed: float = 1.0
+    max_speed: float = option(1.0, "max_speed_mps", low=0, low_open=True, unit="m/s")
     """Largest commanded speed |v_d| [m/s]."""
-    max_force: tuple[float, float, float] = (30.0, 30.0, 30.0)
+    max_force: tuple[float, float, float] = option((30.0, 30.0, 30.0), "max_force_n", "numbers", length=3, low=0,
+                                                   low_open=True, unit="N")
     """Largest force per body axis (X, Y, Z) [N]."""
-    max_torque: float = 5.0
+    max_torque: float = option(5.0, "max_torque_nm", low=0, low_open=True, unit="N m")
     """Largest yaw torque [N m]."""
 
     def __post_init__(self) -> None:
@@ -187,11 +190,11 @@ class AvoidanceSpec:
     it, is unchanged).
     """
 
-    radius: float = 0.6
+    radius: float = option(0.6, "radius_m", low=0, unit="m")
     """Distance below which a contact pushes [m] (0: off); must exceed the safety distance."""
-    gain: float = 0.2
+    gain: float = option(0.2, "gain", low=0, unit="m^2/s")
     """[m^2/s]."""
-    min_gap: float = 0.02
+    min_gap: float = option(0.02, "min_gap_m", low=0, low_open=True, unit="m")
     """Floor of r - d_safe in the push [m]: bounds its gain so the sampled loop cannot chatter."""
 
     def __post_init__(self) -> None:
@@ -204,15 +207,19 @@ class AvoidanceSpec:
 class FunnelSpec:
     """Distance-funnel specification shared by all edges (paper: 0.4 m, 4 m, 0.1 m, 1/5 s^-1)."""
 
-    safety_distance: float = 0.4
-    sensing_range: float = 4.0
-    steady_state_error: float = 0.1
-    decay_rate: float = 0.2
-    give_up_after_s: float = 3.0
+    safety_distance: float = option(0.4, "safety_distance_m", low=0, low_open=True, unit="m")
+    """Collision-avoidance distance d_safe [m]: every edge stays longer (paper: 0.4 m)."""
+    sensing_range: float = option(4.0, "sensing_range_m", low=0, low_open=True, unit="m")
+    """Connectivity distance d_sense [m]: every edge stays shorter (paper: 4 m)."""
+    steady_state_error: float = option(0.1, "steady_state_error_m", unit="m")
+    """rho_inf [m]: the steady-state bound on every edge error (paper: 0.1 m)."""
+    decay_rate: float = option(0.2, "decay_rate_per_s", unit="1/s")
+    """lambda [1/s]: the funnels shrink as exp(-lambda t) (paper: 1/5)."""
+    give_up_after_s: float = option(3.0, "give_up_after_s", low=0, unit="s")
     """An edge measured outside its funnel for this long is dropped from the law (0: never). A neighbour
     whose thrusters died drifts away; without this its neighbours would chase it, and a vehicle cannot
     tell a dead neighbour from a slow one. The status names every edge given up, and when."""
-    recovery_speed: float = 0.1
+    recovery_speed: float = option(0.1, "recovery_speed_mps", low=0, unit="m/s")
     """A given-up edge still pulls towards its desired distance, at ``recovery_speed * e / rho_inf`` capped
     at ``recovery_speed`` [m/s], and rejoins the law once measured back within half its funnel. A live
     neighbour that a noisy transient pushed out of its funnel (the graph is minimally rigid: without the
@@ -232,22 +239,22 @@ class FunnelSpec:
 class ConditionerSpec:
     """How measurements are validated, held and filtered (controller parameters ``measurements.*``)."""
 
-    filter: bool = False
+    filter: bool = option(False, "filter", "boolean")
     """Smooth relative positions with an alpha-beta filter (for noisy sensors)."""
-    alpha: float = 0.3
+    alpha: float = option(0.3, "alpha", low=0, low_open=True, high=1)
     """Alpha-beta position gain per update (0 < alpha <= 1; beta = alpha^2 / (2 - alpha))."""
-    neighbour_timeout_s: float = 1.0
-    dvl_timeout_s: float = 1.0
-    imu_timeout_s: float = 0.5
-    depth_timeout_s: float = 1.0
-    usbl_timeout_s: float = 2.0
-    smooth: bool = False
+    neighbour_timeout_s: float = option(1.0, "neighbour_timeout_s", low=0, low_open=True, unit="s")
+    dvl_timeout_s: float = option(1.0, "dvl_timeout_s", low=0, low_open=True, unit="s")
+    imu_timeout_s: float = option(0.5, "imu_timeout_s", low=0, low_open=True, unit="s")
+    depth_timeout_s: float = option(1.0, "depth_timeout_s", low=0, low_open=True, unit="s")
+    usbl_timeout_s: float = option(2.0, "usbl_timeout_s", low=0, low_open=True, unit="s")
+    smooth: bool = option(False, "smooth", "boolean")
     """EXPERIMENT: the distance law sees the filtered relative position."""
-    max_future_s: float = 0.1
+    max_future_s: float = option(0.1, "max_future_s", low=0, low_open=True, unit="s")
     """Largest accepted lead of a stamp over the controller's clock [s]."""
-    max_prediction_s: float = 0.5
+    max_prediction_s: float = option(0.5, "max_prediction_s", low=0, low_open=True, unit="s")
     """Longest extrapolation of a filtered neighbour before it is held [s]."""
-    dvl_imu: bool = True
+    dvl_imu: bool = option(True, "dvl_imu", "boolean")
     """Propagate the DVL velocity to the control time with the IMU's accelerometer, when it reports one."""
 
     def __post_init__(self) -> None:
@@ -268,18 +275,18 @@ class ConditionerSpec:
 class ControllerSpec:
     """Everything a vehicle's controller needs besides its neighbour list."""
 
-    dims: int = 2
+    dims: int = option(2, "dims", "integer")
     """2: formation in the horizontal plane, depth by PID; 3: formation in space."""
-    rate_hz: float = 25.0
+    rate_hz: float = option(25.0, "rate_hz", low=0, low_open=True, high=1000, unit="Hz")
     """Control rate [Hz] (the period the law was tuned for)."""
-    funnel: FunnelSpec = field(default_factory=FunnelSpec)
-    gains: Gains = field(default_factory=Gains)
-    velocity_funnel: VelocityFunnelSpec = field(default_factory=VelocityFunnelSpec)
-    yaw: YawSpec = field(default_factory=YawSpec)
-    depth: DepthSpec = field(default_factory=DepthSpec)
-    limits: Limits = field(default_factory=Limits)
-    measurements: ConditionerSpec = field(default_factory=ConditionerSpec)
-    avoidance: AvoidanceSpec = field(default_factory=AvoidanceSpec)
+    funnel: FunnelSpec = section(FunnelSpec, "funnel")
+    gains: Gains = section(Gains, "gains")
+    velocity_funnel: VelocityFunnelSpec = section(VelocityFunnelSpec, "velocity_funnel")
+    yaw: YawSpec = section(YawSpec, "yaw")
+    depth: DepthSpec = section(DepthSpec, "depth")
+    limits: Limits = section(Limits, "limits")
+    measurements: ConditionerSpec = section(ConditionerSpec, "measurements")
+    avoidance: AvoidanceSpec = section(AvoidanceSpec, "avoidance")
 
     def check_avoidance(self) -> None:
         """Raise unless the avoidance radius exceeds the safety distance (call after the funnel checks)."""

@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from auv_formation.errors import ConfigError
+from auv_formation.schema import option
 
 # 16-point Gauss-Legendre rule on [0, 1] for the position integral inside turns.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
@@ -136,18 +138,25 @@ def _check_nonneg(name: str, value: float) -> float:
 
 @dataclass(frozen=True)
 class _Common(Trajectory):
-    speed: float = 0.5
+    kind: ClassVar[str] = ""
+    """The trajectory's name in a config (``trajectory: {kind: ...}``), see :data:`KINDS`."""
+    speed: float = option(0.5, "speed_mps", low=0, low_open=True, unit="m/s")
     """Cruise speed [m/s] (paper: 0.5 m/s)."""
-    start_time: float = 20.0
+    start_time: float = option(20.0, "start_time_s", low=0, unit="s")
     """Time the leader starts moving [s] (the formation forms first)."""
-    ramp_time: float = 8.0
+    ramp_time: float = option(8.0, "ramp_time_s", low=0, low_open=True, unit="s")
     """Duration of the smooth speed ramp-up (and ramp-down) [s]."""
-    origin: tuple[float, float] = (0.0, 0.0)
+    origin: tuple[float, float] = option((0.0, 0.0), "origin_m", "numbers", length=2, unit="m")
     """Start point, north and east [m, NED]."""
-    heading: float = 0.0
-    """Direction of the first leg [rad, from north towards east]."""
-    depth: float = 10.0
+    heading_deg: float = option(0.0, "heading_deg", unit="deg")
+    """Direction of the first leg [deg, from north towards east]."""
+    depth: float = option(10.0, "depth_m", unit="m")
     """Depth of the reference [m, NED z]."""
+
+    @property
+    def heading(self) -> float:
+        """Direction of the first leg [rad, from north towards east]."""
+        return math.radians(self.heading_deg)
 
     def __post_init__(self) -> None:
         _check_positive("speed_mps", self.speed)
@@ -155,7 +164,7 @@ class _Common(Trajectory):
         _check_positive("ramp_time_s", self.ramp_time)
         if len(self.origin) != 2 or not all(math.isfinite(float(v)) for v in self.origin):
             raise ConfigError(f"trajectory.origin_m: need [north, east] in metres, got {self.origin!r}")
-        for name, value in (("heading_deg", self.heading), ("depth_m", self.depth)):
+        for name, value in (("heading_deg", self.heading_deg), ("depth_m", self.depth)):
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ConfigError(f"trajectory.{name}: must be a finite number, got {value!r}")
         L = self.length()
@@ -170,7 +179,8 @@ class _Common(Trajectory):
 class StraightLine(_Common):
     """A straight line from ``origin`` along ``heading``; ``path_length`` inf means forever."""
 
-    path_length: float = math.inf
+    kind: ClassVar[str] = "line"
+    path_length: float = option(100.0, "length_m", low=0, low_open=True, unit="m")
     """Length of the line [m]."""
 
     def __post_init__(self) -> None:
@@ -194,9 +204,11 @@ class Circle(_Common):
     ``clockwise`` is seen from above; in NED a clockwise turn increases psi.
     """
 
-    radius: float = 5.0
+    kind: ClassVar[str] = "circle"
+    radius: float = option(5.0, "radius_m", low=0, low_open=True, unit="m")
     """Radius [m]."""
-    clockwise: bool = True
+    clockwise: bool = option(True, "clockwise", "boolean")
+    """Turn direction seen from above."""
 
     def __post_init__(self) -> None:
         _check_positive("radius_m", self.radius)
@@ -222,13 +234,14 @@ class CompassBox(_Common):
     rises from zero and falls back to zero (C2 path).
     """
 
-    leg: float = 3.0
+    kind: ClassVar[str] = "compass_box"
+    leg: float = option(3.0, "leg_m", low=0, low_open=True, unit="m")
     """Leg unit n [m] (paper: 3 m)."""
-    legs: int = 8
+    legs: int = option(8, "legs", "integer", low=1)
     """Number of legs flown."""
-    corner_cut: float = 1.2
+    corner_cut: float = option(1.2, "corner_cut_m", low=0, low_open=True, unit="m")
     """Distance from each sharp corner at which the rounded turn starts and ends [m]."""
-    clockwise: bool = True
+    clockwise: bool = option(True, "clockwise", "boolean")
     """Turn direction seen from above."""
 
     def __post_init__(self) -> None:
@@ -315,3 +328,7 @@ class CompassBox(_Common):
             w = _GL_W[None, :] * ds[:, None]
             p[sel] = p0 + np.stack([np.sum(w * np.cos(thq), axis=1), np.sum(w * np.sin(thq), axis=1)], axis=-1)
         return p, tan, curv
+
+
+KINDS: dict[str, type] = {cls.kind: cls for cls in (CompassBox, StraightLine, Circle)}
+"""Every trajectory a config can name (``trajectory: {kind: ...}``): its kind -> its class."""

@@ -21,17 +21,17 @@
       max_speed_mps: 1.0
       max_force_n: [30.0, 30.0, 30.0]
       max_torque_nm: 5.0
-    measurements: {filter: false, smooth: false, dvl_imu: true, alpha: 0.3, neighbour_timeout_s: 1.0, dvl_timeout_s: 1.0,
-      imu_timeout_s: 0.5, depth_timeout_s: 1.0, usbl_timeout_s: 2.0, max_future_s: 0.1, max_prediction_s: 0.5}
+    measurements: {filter: false, alpha: 0.3, neighbour_timeout_s: 1.0, dvl_timeout_s: 1.0, imu_timeout_s: 0.5,
+      depth_timeout_s: 1.0, usbl_timeout_s: 2.0, smooth: false, max_future_s: 0.1, max_prediction_s: 0.5, dvl_imu: true}
     avoidance: {radius_m: 0.6, gain: 0.2, min_gap_m: 0.02}
     trajectory:
+      kind: compass_box
       speed_mps: 0.5
       start_time_s: 20.0
       ramp_time_s: 8.0
       origin_m: [0.0, 0.0]
       heading_deg: 0.0
       depth_m: 10.0
-      kind: compass_box
       leg_m: 3.0
       legs: 8
       corner_cut_m: 1.2

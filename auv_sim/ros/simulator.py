@@ -270,38 +270,38 @@ class SimulatorNode(Node):
         arr.status = [st]
         self.topics.publish(self.status_pub, arr)
 
-    # -- readiness ---------------------------------------------------------
-    def graph_ready(self) -> bool:
-        """What ``wait_for`` names is connected: every controller (it subscribes to each of its sensor
-        topics and the manifest, matched to our publishers, and its thrust publisher is matched), each
-        named node (subscribed to every topic of the fleet), and with ``wait_for_ground_truth_subscribers``
-        a subscriber of every ground truth and of the status."""
-        if "controllers" in self.wait_for and not all(self._controller_ready(i) for i in range(self.n)):
-            return False
-        if self.get_parameter("wait_for_ground_truth_subscribers").value:
-            if not all(pub.get_subscription_count() for pub in self.topics.gt_pubs + [self.status_pub]):
-                return False
-        watchers = [w for w in self.wait_for if w != "controllers"]
-        if watchers:
-            topics = fleet_topics(self.sc)
-            for topic in topics:
-                subs = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)}
-                if not all(w in subs for w in watchers):
-                    return False
-        return True
 
-    def _controller_ready(self, i: int) -> bool:
-        if self.thrust_subs[i].get_publisher_count() < 1:
+def graph_ready(sim: SimulatorNode) -> bool:
+    """What the node's ``wait_for`` names is connected: every controller (it subscribes to each of its
+    sensor topics and the manifest, matched to our publishers, and its thrust publisher is matched), each
+    named node (subscribed to every topic of the fleet), and with ``wait_for_ground_truth_subscribers`` a
+    subscriber of every ground truth and of the status."""
+    if "controllers" in sim.wait_for and not all(_controller_ready(sim, i) for i in range(sim.n)):
+        return False
+    if sim.get_parameter("wait_for_ground_truth_subscribers").value:
+        if not all(pub.get_subscription_count() for pub in sim.topics.gt_pubs + [sim.status_pub]):
             return False
-        ns = f"/{self.names[i]}"
-        pubs = self.topics.publishers_of(i) + ([self.lockstep.pubs[i]] if self.mode == "lockstep" else [])
-        for pub in pubs:
-            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
-            if not any(x.node_name == "controller" and x.node_namespace == ns for x in infos):
+    watchers = [w for w in sim.wait_for if w != "controllers"]
+    if watchers:
+        for topic in fleet_topics(sim.sc):
+            subs = {info.node_name for info in sim.get_subscriptions_info_by_topic(topic)}
+            if not all(w in subs for w in watchers):
                 return False
-            if pub.get_subscription_count() < len(infos):   # discovered but not yet matched
-                return False
-        return True
+    return True
+
+
+def _controller_ready(sim: SimulatorNode, i: int) -> bool:
+    if sim.thrust_subs[i].get_publisher_count() < 1:
+        return False
+    ns = f"/{sim.names[i]}"
+    pubs = sim.topics.publishers_of(i) + ([sim.lockstep.pubs[i]] if sim.mode == "lockstep" else [])
+    for pub in pubs:
+        infos = sim.get_subscriptions_info_by_topic(pub.topic_name)
+        if not any(x.node_name == "controller" and x.node_namespace == ns for x in infos):
+            return False
+        if pub.get_subscription_count() < len(infos):   # discovered but not yet matched
+            return False
+    return True
 
 
 def parse_wait_for(value: str) -> list[str]:
@@ -337,7 +337,7 @@ def wait_for_graph(executor, sim: SimulatorNode, timeout_s: float = 60.0) -> Non
     """Spin until what the node waits for is connected (no /clock before the mission: every message the
     simulator publishes belongs to the mission and is counted)."""
     deadline = time.monotonic() + timeout_s
-    while not sim.graph_ready():
+    while not graph_ready(sim):
         if time.monotonic() > deadline:
             missing = [nm for i, nm in enumerate(sim.names) if sim.count_publishers(Topics(nm).thrust) < 1]
             raise SimulationError(f"not connected after {timeout_s:g} s (waiting for {' and '.join(sim.wait_for)}): "

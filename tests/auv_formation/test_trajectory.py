@@ -51,7 +51,7 @@ def test_rounded_corners_stay_near_the_sharp_pattern():
 
 
 def test_line_and_circle():
-    line = StraightLine(speed=0.5, start_time=0.0, ramp_time=2.0, heading=math.pi / 2, path_length=20.0)
+    line = StraightLine(speed=0.5, start_time=0.0, ramp_time=2.0, heading_deg=90.0, path_length=20.0)
     p, v, _ = line.sample(np.array([10.0, 100.0]))
     assert p[0, 0] == pytest.approx(0.0) and p[0, 1] > 0
     np.testing.assert_allclose(p[1, :2], [0.0, 20.0], atol=1e-9)

@@ -172,8 +172,8 @@ def test_controller_rejects_wrong_frames_and_non_finite_values_and_counts_them()
 
 def _direct(node):
     """The node's handlers, called directly (no DDS): what a subscription would call."""
-    nb = {o: node._on_neighbour(k, node.topics.neighbour(o)) for k, o in enumerate(node.neighbours)}
-    return nb, node._on_dvl, node._on_imu, node._on_pressure
+    nb = {o: node.inbox.neighbour(k) for k, o in enumerate(node.neighbours)}
+    return nb, node.inbox.dvl, node.inbox.imu, node.inbox.pressure
 
 
 def _msgs(node, ns, rel=REL, nu=(0.0, 0.0, 0.0, 0.0), psi=0.0, depth=10.0, frame=None):
@@ -381,12 +381,12 @@ def test_proximity_contacts_are_read_from_the_raw_message_and_a_malformed_one_is
         poses[1].position.x = math.nan
         m.poses = poses
         prox.publish(m)
-        assert spin_until(ex, lambda: len(node._contacts) == 1)
-        np.testing.assert_array_equal(node._contacts, [[0.3, -0.1, 0.0]])
+        assert spin_until(ex, lambda: len(node.contacts.points) == 1)
+        np.testing.assert_array_equal(node.contacts.points, [[0.3, -0.1, 0.0]])
         assert node.conditioner.rejected["non_finite"] == 1          # the NaN contact, dropped
         prox.publish(bytes(serialize_message(m))[:-8])               # raw bytes, truncated
         assert spin_until(ex, lambda: node.conditioner.rejected["malformed"] == 1)
-        np.testing.assert_array_equal(node._contacts, [[0.3, -0.1, 0.0]])   # the good contacts are kept
+        np.testing.assert_array_equal(node.contacts.points, [[0.3, -0.1, 0.0]])   # the good contacts are kept
 
 
 def _sensor_depths(node) -> set[int]:
@@ -448,11 +448,11 @@ def _hostile(node, kind, vals, ns, good_frame, idx):
         m.fluid_pressure = vals[0] * 1e5
     m.header.stamp, m.header.frame_id = stamp, frame
     if kind == "neighbour":
-        node._on_neighbour(idx % len(node.neighbours), node.topics.neighbour(node.neighbours[idx % len(node.neighbours)]))(m)
+        node.inbox.neighbour(idx % len(node.neighbours))(m)
     elif kind == "usbl":
-        node._on_usbl(m)
+        node.inbox.usbl(m)
     else:
-        {"dvl": node._on_dvl, "imu": node._on_imu, "pressure": node._on_pressure}[kind](m)
+        {"dvl": node.inbox.dvl, "imu": node.inbox.imu, "pressure": node.inbox.pressure}[kind](m)
 
 
 @pytest.mark.parametrize("vehicle", [0, FOLLOWER])
@@ -472,7 +472,7 @@ def test_fuzzed_hostile_sensor_messages_never_raise_and_never_command_nan_or_bey
         @given(events=hs.lists(_EVENT, min_size=1, max_size=40))
         def run(events):
             node.conditioner = MeasurementConditioner(node.spec.measurements, 1, np.zeros(len(node.neighbours), dtype=np.intp))
-            node._have = {k: False for k in node._have}
+            node.inbox.have = {k: False for k in node.inbox.have}
             node.core.reset()
             node._last_step_ns = None               # (IMU-triggered by default: hostile IMU samples step it too)
             sent.clear()
