@@ -51,9 +51,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv_formation import streams
 from auv_formation.control import ConditionerSpec, Measurements, phasor, rotate
 
-STREAMS = ("neighbour", "dvl", "imu", "depth", "usbl")
+STREAMS = tuple(s.name for s in streams.CONDITIONED)
 GRAVITY = 9.80665
 """Standard gravity [m/s^2]; a level accelerometer at rest reads -GRAVITY on its (down) z axis (specific
 force). The one value of g in the project (also the pressure-depth conversion of :mod:`auv_formation.conventions`)."""
@@ -285,6 +286,12 @@ class MeasurementConditioner:
         if np.count_nonzero(ok):
             self.position = np.where(ok[..., None], position, self.position)
             self.t_usbl = np.where(ok, stamp, self.t_usbl)
+
+    def submit(self, stream: str, mask, values, stamp, now: float) -> None:
+        """A sample of any stream by its name (:mod:`auv_formation.streams`): neighbour, dvl, depth or usbl
+        (the IMU has its own :meth:`submit_imu`, with the accelerometer)."""
+        {streams.NEIGHBOUR.name: self.submit_neighbours, streams.DVL.name: self.submit_dvl,
+         streams.DEPTH.name: self.submit_depth, streams.USBL.name: self.submit_usbl}[stream](mask, values, stamp, now)
 
     # -- output ------------------------------------------------------------
     def measurements(self, t: float) -> tuple[Measurements, Health]:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_formation import streams
 from auv_formation.config import Section, load_yaml
 from auv_formation.control import ControllerSpec
 from auv_formation.errors import ConfigError, GraphError
@@ -346,19 +347,16 @@ def _stream(s: Section, unit: str, extra: dict | None = None) -> StreamSpec:
 
 def sensors_from_section(s: Section) -> SensorsSpec:
     """``sensors: {relative: {noise_m, bias_m, latency_s, rate_hz, dropout}, dvl: {noise_mps, ...},
-    imu: {noise_deg, yaw_rate_noise_dps, ...}, depth: {noise_m, ...}, usbl: {noise_m, ...}}`` (all off by default)."""
-    rel = s.section("relative")
-    dvl = s.section("dvl")
-    imu = s.section("imu")
-    dep = s.section("depth")
-    usb = s.section("usbl")
-    prox = s.section("proximity")
-    spec = SensorsSpec(relative=_stream(rel, "m"), dvl=_stream(dvl, "mps"), imu=_stream(imu, "deg"),
+    imu: {noise_deg, yaw_rate_noise_dps, accel_noise_mps2, ...}, depth: {noise_m, ...}, usbl: {noise_m, ...},
+    proximity: {range_m}}``: one section per stream of :data:`auv_formation.streams.CONDITIONED` (all off by
+    default)."""
+    sections = {st.section: s.section(st.section) for st in streams.CONDITIONED}
+    imu, prox = sections[streams.IMU.section], s.section(streams.PROXIMITY.section)
+    spec = SensorsSpec(**{st.section: _stream(sections[st.section], st.noise_unit) for st in streams.CONDITIONED},
                        yaw_rate_noise=imu.number("yaw_rate_noise_dps", 0.0, low=0),
                        accel_noise=imu.number("accel_noise_mps2", 0.0, low=0),
-                       depth=_stream(dep, "m"), usbl=_stream(usb, "m"),
                        proximity_range=prox.number("range_m", SensorsSpec.proximity_range, low=0, low_open=True, unit="m"))
-    for sec in (rel, dvl, imu, dep, usb, prox):
+    for sec in (*sections.values(), prox):
         sec.close()
     s.close()
     return spec

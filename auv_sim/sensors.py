@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from auv_formation import streams
 from auv_formation.control import Measurements
 from auv_formation.errors import ConfigError
 from auv_formation.estimation import GRAVITY
@@ -120,7 +121,9 @@ class SensorModel:
 
 
 # ----------------------------------------------------------------------------- realistic sensors
-STREAM_NOISE_UNITS = {"relative": "m", "dvl": "m/s", "heading": "deg", "yaw_rate": "deg/s", "depth": "m", "usbl": "m"}
+BIAS_COMPONENTS = {streams.NEIGHBOUR.name: 3, streams.DVL.name: 3, streams.IMU.name: 1, streams.DEPTH.name: 1,
+                   streams.USBL.name: 3}
+"""Components of each stream's per-vehicle bias (the IMU's is on the heading)."""
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,7 @@ class SensorsSpec:
 
     @property
     def ideal(self) -> bool:
-        return all(getattr(self, k).ideal for k in ("relative", "dvl", "imu", "depth", "usbl")) and self.yaw_rate_noise == 0
+        return all(getattr(self, s.section).ideal for s in streams.CONDITIONED) and self.yaw_rate_noise == 0
 
 
 @dataclass
@@ -245,24 +248,23 @@ class SensorSuite:
         self.B = tuple(batch_shape)
         self.rng = rng = RunDraws(rng, self.B)
         self._hist: list[tuple[float, np.ndarray, np.ndarray]] = []
-        for name, st in (("relative", spec.relative), ("dvl", spec.dvl), ("imu", spec.imu), ("depth", spec.depth),
-                         ("usbl", spec.usbl)):
+        for stream in streams.CONDITIONED:
+            st = getattr(spec, stream.section)
             if st.latency_s > (self.HISTORY - 2) * dt:
-                raise ConfigError(f"sensors.{name}.latency_s = {st.latency_s}: at most {(self.HISTORY - 2) * dt:g} s")
-        rows = {"relative": self.H}
+                raise ConfigError(f"sensors.{stream.section}.latency_s = {st.latency_s}: at most "
+                                  f"{(self.HISTORY - 2) * dt:g} s")
         self._phase = {}
         self._bias = {}
-        dims = {"relative": 3, "dvl": 3, "imu": 1, "depth": 1, "usbl": 3}
-        for name in ("relative", "dvl", "imu", "depth", "usbl"):
-            st = getattr(spec, name)
-            r = rows.get(name, n)
+        for stream in streams.CONDITIONED:
+            name, st = stream.section, getattr(spec, stream.section)
+            r = self.H if stream.per_neighbour else n
             period = 1.0 / st.rate_hz if st.rate_hz else dt
             self._phase[name] = (rng.once(lambda g, s: g.uniform(0.0, period, s), self.B + (r,)) if st.rate_hz
                                  else np.zeros(self.B + (r,)))
-            self._bias[name] = (rng.once(lambda g, s: g.normal(0.0, st.bias, s), self.B + (r, dims[name]))
+            self._bias[name] = (rng.once(lambda g, s: g.normal(0.0, st.bias, s), self.B + (r, BIAS_COMPONENTS[stream.name]))
                                 if st.bias else 0.0)
-        self._last_sample = {name: np.full(self.B + (rows.get(name, n),), -np.inf)
-                             for name in ("relative", "dvl", "imu", "depth", "usbl")}
+        self._last_sample = {s.section: np.full(self.B + (self.H if s.per_neighbour else n,), -np.inf)
+                             for s in streams.CONDITIONED}
 
     def _state_at(self, s: np.ndarray, with_accel: bool = False):
         """State (8, *B, rows) and water interpolated at per-row times ``s`` (*B, rows), rows = n
@@ -382,13 +384,8 @@ def specific_force(x: np.ndarray, nu_r_dot: np.ndarray) -> np.ndarray:
 
 def feed(conditioner, deliveries: dict[str, Delivery], now: float) -> None:
     """Submit one step's deliveries to a :class:`~auv_formation.estimation.MeasurementConditioner`."""
-    d = deliveries["imu"]           # first: relative positions are rotated with the heading
+    d = deliveries[streams.IMU.name]        # first: relative positions are rotated with the heading
     conditioner.submit_imu(d.mask, d.value[..., 0], d.value[..., 1], d.stamp, now, force=d.value[..., 2:5])
-    d = deliveries["neighbour"]
-    conditioner.submit_neighbours(d.mask, d.value, d.stamp, now)
-    d = deliveries["dvl"]
-    conditioner.submit_dvl(d.mask, d.value, d.stamp, now)
-    d = deliveries["depth"]
-    conditioner.submit_depth(d.mask, d.value, d.stamp, now)
-    d = deliveries["usbl"]
-    conditioner.submit_usbl(d.mask, d.value, d.stamp, now)
+    for stream in (streams.NEIGHBOUR, streams.DVL, streams.DEPTH, streams.USBL):
+        d = deliveries[stream.name]
+        conditioner.submit(stream.name, d.mask, d.value, d.stamp, now)
