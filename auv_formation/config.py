@@ -58,7 +58,7 @@ class Section:
         if data is None:
             data = {}
         if not isinstance(data, dict):
-            raise ConfigError(f"{path}: must be a mapping (key: value lines), got {_show(data)}")
+            raise ConfigError(f"{path}: must be a mapping (key: value lines), got {show(data)}")
         self.data = data
         self.path = path
         self.used: set[str] = set()
@@ -86,11 +86,11 @@ class Section:
         v = self.raw(key, default)
         name = self.field(key)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"{name}: must be a number{_unit(unit)}, got {_show(v)}")
+            raise ConfigError(f"{name}: must be a number{_unit(unit)}, got {show(v)}")
         v = float(v)
         if not math.isfinite(v):
             raise ConfigError(f"{name}: must be finite, got {v}")
-        _check_bounds(name, v, low, high, low_open, high_open, unit)
+        check_bounds(name, v, low, high, low_open, high_open, unit)
         return v
 
     def integer(self, key: str, default: Any = _MISSING, *, low: int | None = None, high: int | None = None) -> int:
@@ -100,21 +100,21 @@ class Section:
             if isinstance(v, float) and v.is_integer():
                 v = int(v)
             else:
-                raise ConfigError(f"{name}: must be an integer, got {_show(v)}")
-        _check_bounds(name, v, low, high, False, False, "")
+                raise ConfigError(f"{name}: must be an integer, got {show(v)}")
+        check_bounds(name, v, low, high, False, False, "")
         return int(v)
 
     def boolean(self, key: str, default: Any = _MISSING) -> bool:
         v = self.raw(key, default)
         if not isinstance(v, bool):
-            raise ConfigError(f"{self.field(key)}: must be true or false, got {_show(v)}")
+            raise ConfigError(f"{self.field(key)}: must be true or false, got {show(v)}")
         return v
 
     def string(self, key: str, default: Any = _MISSING, *, choices: tuple[str, ...] | None = None) -> str:
         v = self.raw(key, default)
         name = self.field(key)
         if not isinstance(v, str):
-            raise ConfigError(f"{name}: must be a string, got {_show(v)}")
+            raise ConfigError(f"{name}: must be a string, got {show(v)}")
         if choices is not None and v not in choices:
             hint = difflib.get_close_matches(v, choices, n=1)
             extra = f" (did you mean {hint[0]!r}?)" if hint else ""
@@ -129,14 +129,14 @@ class Section:
         if isinstance(v, (int, float)) and not isinstance(v, bool) and length is not None:
             v = [v] * length
         if not isinstance(v, (list, tuple)):
-            raise ConfigError(f"{name}: must be a list of numbers{_unit(unit)}, got {_show(v)}")
+            raise ConfigError(f"{name}: must be a list of numbers{_unit(unit)}, got {show(v)}")
         if length is not None and len(v) != length:
             raise ConfigError(f"{name}: need exactly {length} numbers, got {len(v)}: {list(v)}")
         out = []
         for k, x in enumerate(v):
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(float(x)):
-                raise ConfigError(f"{name}[{k}]: must be a finite number{_unit(unit)}, got {_show(x)}")
-            _check_bounds(f"{name}[{k}]", float(x), low, None, low_open, False, unit)
+                raise ConfigError(f"{name}[{k}]: must be a finite number{_unit(unit)}, got {show(x)}")
+            check_bounds(f"{name}[{k}]", float(x), low, None, low_open, False, unit)
             out.append(float(x))
         return tuple(out)
 
@@ -161,12 +161,12 @@ def _unit(unit: str) -> str:
     return f" [{unit}]" if unit else ""
 
 
-def _show(v: Any) -> str:
+def show(v: Any) -> str:
     text = repr(v)
     return (text[:60] + "...") if len(text) > 63 else text
 
 
-def _check_bounds(name: str, v: float, low: float | None, high: float | None, low_open: bool, high_open: bool,
+def check_bounds(name: str, v: float, low: float | None, high: float | None, low_open: bool, high_open: bool,
                   unit: str) -> None:
     u = f" {unit}" if unit else ""
     if low is not None and (v < low or (low_open and v == low)):

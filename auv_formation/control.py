@@ -37,23 +37,13 @@ from typing import Callable
 import numpy as np
 
 from auv_formation.errors import ConfigError
-from auv_formation.schema import option, section
+from auv_formation.schema import option, section, validate
 from auv_formation.performance import (DistanceFunnel, inside_distance_funnel, modulated_distance_error,
                                        modulated_velocity_error)
 from auv_formation.trajectory import Trajectory
 
 
 # --------------------------------------------------------------------------- parameters
-def _finite(where: str, value: float, positive: bool = False, nonneg: bool = False) -> float:
-    if not isinstance(value, (int, float, np.floating)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ConfigError(f"{where}: must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise ConfigError(f"{where} = {value}: must be > 0")
-    if nonneg and value < 0:
-        raise ConfigError(f"{where} = {value}: must be >= 0")
-    return float(value)
-
-
 @dataclass(frozen=True)
 class Gains:
     """Control gains of eqs. 10 and 15 (see README, "Gains", for why they differ from the paper's)."""
@@ -76,11 +66,7 @@ class Gains:
     drag, so the proportional (funnel) part can stay soft enough for DVL latency."""
 
     def __post_init__(self) -> None:
-        for name in ("k_E", "k_P", "k_V"):
-            _finite(f"gains.{name}", getattr(self, name), positive=True)
-        _finite("gains.k_I", self.k_I, nonneg=True)
-        _finite("gains.k_F", self.k_F, nonneg=True)
-        _finite("gains.k_Vi", self.k_Vi, nonneg=True)
+        validate(self, "gains")
 
 
 @dataclass(frozen=True)
@@ -103,17 +89,13 @@ class VelocityFunnelSpec:
     """Smallest initial width [m/s] (>= every rho_inf)."""
 
     def __post_init__(self) -> None:
-        if len(self.rho_inf) != 3:
-            raise ConfigError(f"velocity_funnel.rho_inf_mps: need 3 widths (u, v, w), got {self.rho_inf!r}")
-        for k, v in enumerate(self.rho_inf):
-            _finite(f"velocity_funnel.rho_inf_mps[{k}]", v, positive=True)
-        _finite("velocity_funnel.decay_rate_per_s", self.decay_rate, positive=True)
-        if _finite("velocity_funnel.initial_margin", self.initial_margin) <= 1.0:
+        validate(self, "velocity_funnel")
+        if self.initial_margin <= 1.0:
             raise ConfigError(
                 f"velocity_funnel.initial_margin = {self.initial_margin}: must be > 1 so the initial "
                 f"velocity error lies strictly inside its funnel (paper, step 4)"
             )
-        if _finite("velocity_funnel.initial_min_mps", self.initial_min, positive=True) < max(self.rho_inf):
+        if self.initial_min < max(self.rho_inf):
             raise ConfigError(
                 f"velocity_funnel.initial_min_mps = {self.initial_min}: must be >= the largest steady-state "
                 f"width {max(self.rho_inf)} (funnels shrink, they do not grow)"
@@ -132,9 +114,7 @@ class YawSpec:
     """Below this commanded speed [m/s] the heading term fades out (the bearing of a tiny v_d is noise)."""
 
     def __post_init__(self) -> None:
-        _finite("yaw.k_psi", self.k_psi, nonneg=True)
-        _finite("yaw.k_r", self.k_r, nonneg=True)
-        _finite("yaw.blend_speed_mps", self.blend_speed, positive=True)
+        validate(self, "yaw")
 
 
 @dataclass(frozen=True)
@@ -153,9 +133,7 @@ class DepthSpec:
     """Anti-windup bound on the integral term's force [N]."""
 
     def __post_init__(self) -> None:
-        _finite("depth.target_m", self.target)
-        for name in ("k_p", "k_i", "k_d", "integral_limit"):
-            _finite(f"depth.{name}", getattr(self, name), nonneg=True)
+        validate(self, "depth")
 
 
 @dataclass(frozen=True)
@@ -171,12 +149,7 @@ class Limits:
     """Largest yaw torque [N m]."""
 
     def __post_init__(self) -> None:
-        _finite("limits.max_speed_mps", self.max_speed, positive=True)
-        if len(self.max_force) != 3:
-            raise ConfigError(f"limits.max_force_n: need 3 values (X, Y, Z), got {self.max_force!r}")
-        for k, v in enumerate(self.max_force):
-            _finite(f"limits.max_force_n[{k}]", v, positive=True)
-        _finite("limits.max_torque_nm", self.max_torque, positive=True)
+        validate(self, "limits")
 
 
 @dataclass(frozen=True)
@@ -198,9 +171,7 @@ class AvoidanceSpec:
     """Floor of r - d_safe in the push [m]: bounds its gain so the sampled loop cannot chatter."""
 
     def __post_init__(self) -> None:
-        _finite("avoidance.radius_m", self.radius, nonneg=True)
-        _finite("avoidance.gain", self.gain, nonneg=True)
-        _finite("avoidance.min_gap_m", self.min_gap, positive=True)
+        validate(self, "avoidance")
 
 
 @dataclass(frozen=True)
@@ -227,8 +198,7 @@ class FunnelSpec:
     fast. 0: a given-up edge is dropped for good."""
 
     def __post_init__(self) -> None:
-        _finite("funnel.give_up_after_s", self.give_up_after_s, nonneg=True)
-        _finite("funnel.recovery_speed_mps", self.recovery_speed, nonneg=True)
+        validate(self, "funnel")
 
     def for_distances(self, d_star: np.ndarray) -> DistanceFunnel:
         return DistanceFunnel(np.asarray(d_star, dtype=float), self.safety_distance, self.sensing_range,
@@ -258,13 +228,7 @@ class ConditionerSpec:
     """Propagate the DVL velocity to the control time with the IMU's accelerometer, when it reports one."""
 
     def __post_init__(self) -> None:
-        for name in ("alpha", "neighbour_timeout_s", "dvl_timeout_s", "imu_timeout_s", "depth_timeout_s",
-                     "usbl_timeout_s", "max_future_s", "max_prediction_s"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
-                raise ConfigError(f"measurements.{name} = {v!r}: must be a number > 0")
-        if self.alpha > 1:
-            raise ConfigError(f"measurements.alpha = {self.alpha}: must be in (0, 1]")
+        validate(self, "measurements")
 
     @property
     def beta(self) -> float:
@@ -298,7 +262,7 @@ class ControllerSpec:
     def __post_init__(self) -> None:
         if self.dims not in (2, 3):
             raise ConfigError(f"controller.dims = {self.dims!r}: must be 2 (planar, depth PID) or 3")
-        _finite("controller.rate_hz", self.rate_hz, positive=True)
+        validate(self, "controller")
 
 
 # --------------------------------------------------------------------------- pure laws

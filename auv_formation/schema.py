@@ -12,10 +12,12 @@ never two.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
-from auv_formation.config import Section
+from auv_formation.config import Section, check_bounds, show
+from auv_formation.errors import ConfigError
 
 KINDS = ("number", "integer", "boolean", "numbers", "string", "section")
 
@@ -58,6 +60,33 @@ def keys(cls: type) -> list[tuple[dataclasses.Field, Key]]:
 def _default(f: dataclasses.Field) -> Any:
     value = f.default if f.default is not dataclasses.MISSING else f.default_factory()
     return list(value) if isinstance(value, tuple) else value
+
+
+def validate(spec: Any, where: str) -> None:
+    """Raise :class:`ConfigError` unless every configurable field of ``spec`` (not its sections, which check
+    themselves) is of its kind and within its bounds; a spec built in code is held to the same rules as
+    one read from a config. ``where`` prefixes the field names (e.g. ``gains``)."""
+    for f, k in keys(type(spec)):
+        value, name = getattr(spec, f.name), f"{where}.{k.key}"
+        if k.kind == "number":
+            _number(name, value, k)
+        elif k.kind == "numbers":
+            if not isinstance(value, (list, tuple)) or (k.length is not None and len(value) != k.length):
+                raise ConfigError(f"{name}: need {k.length} numbers, got {show(value)}")
+            for i, v in enumerate(value):
+                _number(f"{name}[{i}]", v, k)
+        elif k.kind == "integer" and (isinstance(value, bool) or not isinstance(value, int)):
+            raise ConfigError(f"{name}: must be an integer, got {show(value)}")
+        elif k.kind == "integer":
+            check_bounds(name, value, k.low, k.high, False, False, "")
+        elif k.kind == "boolean" and not isinstance(value, bool):
+            raise ConfigError(f"{name}: must be true or false, got {show(value)}")
+
+
+def _number(name: str, value: Any, k: Key) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{name}: must be a finite number{f' [{k.unit}]' if k.unit else ''}, got {show(value)}")
+    check_bounds(name, float(value), k.low, k.high, k.low_open, False, k.unit)
 
 
 def read(cls: type, s: Section, **fixed: Any) -> Any:

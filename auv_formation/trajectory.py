@@ -24,7 +24,7 @@ from typing import ClassVar
 import numpy as np
 
 from auv_formation.errors import ConfigError
-from auv_formation.schema import option
+from auv_formation.schema import option, validate
 
 # 16-point Gauss-Legendre rule on [0, 1] for the position integral inside turns.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
@@ -124,18 +124,6 @@ class Trajectory:
         raise NotImplementedError
 
 
-def _check_positive(name: str, value: float) -> float:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
-        raise ConfigError(f"trajectory.{name}: must be a finite number > 0, got {value!r}")
-    return float(value)
-
-
-def _check_nonneg(name: str, value: float) -> float:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value < 0:
-        raise ConfigError(f"trajectory.{name}: must be a finite number >= 0, got {value!r}")
-    return float(value)
-
-
 @dataclass(frozen=True)
 class _Common(Trajectory):
     kind: ClassVar[str] = ""
@@ -159,14 +147,10 @@ class _Common(Trajectory):
         return math.radians(self.heading_deg)
 
     def __post_init__(self) -> None:
-        _check_positive("speed_mps", self.speed)
-        _check_nonneg("start_time_s", self.start_time)
-        _check_positive("ramp_time_s", self.ramp_time)
-        if len(self.origin) != 2 or not all(math.isfinite(float(v)) for v in self.origin):
-            raise ConfigError(f"trajectory.origin_m: need [north, east] in metres, got {self.origin!r}")
-        for name, value in (("heading_deg", self.heading_deg), ("depth_m", self.depth)):
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ConfigError(f"trajectory.{name}: must be a finite number, got {value!r}")
+        validate(self, "trajectory")
+        self._check_ramps()
+
+    def _check_ramps(self) -> None:
         L = self.length()
         if L < self.speed * self.ramp_time:
             raise ConfigError(
@@ -177,16 +161,11 @@ class _Common(Trajectory):
 
 @dataclass(frozen=True)
 class StraightLine(_Common):
-    """A straight line from ``origin`` along ``heading``; ``path_length`` inf means forever."""
+    """A straight line of ``path_length`` from ``origin`` along ``heading``."""
 
     kind: ClassVar[str] = "line"
     path_length: float = option(100.0, "length_m", low=0, low_open=True, unit="m")
     """Length of the line [m]."""
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.path_length, (int, float)) and self.path_length > 0):
-            raise ConfigError(f"trajectory.length_m: must be a number > 0, got {self.path_length!r}")
-        super().__post_init__()
 
     def length(self) -> float:
         return float(self.path_length)
@@ -209,10 +188,6 @@ class Circle(_Common):
     """Radius [m]."""
     clockwise: bool = option(True, "clockwise", "boolean")
     """Turn direction seen from above."""
-
-    def __post_init__(self) -> None:
-        _check_positive("radius_m", self.radius)
-        super().__post_init__()
 
     def _path(self, s):
         sign = 1.0 if self.clockwise else -1.0
@@ -245,10 +220,7 @@ class CompassBox(_Common):
     """Turn direction seen from above."""
 
     def __post_init__(self) -> None:
-        _check_positive("leg_m", self.leg)
-        if not isinstance(self.legs, int) or isinstance(self.legs, bool) or self.legs < 1:
-            raise ConfigError(f"trajectory.legs: must be an integer >= 1, got {self.legs!r}")
-        _check_positive("corner_cut_m", self.corner_cut)
+        validate(self, "trajectory")
         if self.legs > 1 and 2.0 * self.corner_cut > self.leg:
             raise ConfigError(
                 f"trajectory.corner_cut_m = {self.corner_cut}: a corner takes corner_cut metres from each "
@@ -287,7 +259,7 @@ class CompassBox(_Common):
         object.__setattr__(self, "_sign", sign)
         object.__setattr__(self, "_length", s)
         object.__setattr__(self, "_starts", np.array([g[1] for g in segs]))
-        super().__post_init__()
+        self._check_ramps()
 
     def length(self) -> float:
         return self._length

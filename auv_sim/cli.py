@@ -14,8 +14,9 @@ from auv_formation.errors import BagError, ConfigError, FormationError
 EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE = 0, 1, 2
 
 
-def run_main(body: Callable[[], int]) -> int:
-    """Run a command body; user errors become one line on stderr and exit code 2, never a traceback."""
+def run_main(body: Callable[[], int], interrupted: str = "interrupted") -> int:
+    """Run a command body; user errors become one line on stderr and exit code 2, never a traceback; a
+    failure the command reports (:class:`FormationError`) exits 1; Ctrl-C prints ``interrupted``, exits 130."""
     try:
         return body()
     except (ConfigError, BagError) as exc:
@@ -25,7 +26,7 @@ def run_main(body: Callable[[], int]) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_SPEC_FAILED
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(interrupted, file=sys.stderr)
         return 130
 
 

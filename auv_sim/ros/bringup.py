@@ -21,7 +21,6 @@ if it is killed outright (PR_SET_PDEATHSIG).
 from __future__ import annotations
 
 import argparse
-import ctypes
 import fcntl
 import os
 import signal
@@ -33,8 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from auv_formation.errors import ConfigError, FormationError
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE, json_line, parse_sets, write_json
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_main, write_json
 from auv_sim.ros.params import dump, ros_parameters
+from auv_sim.ros.procs import die_with_parent
 from auv_sim.scenario import Scenario, load_scenario
 
 LOCK_DIR = Path(tempfile.gettempdir()) / "auv_formation_domains"
@@ -122,18 +122,6 @@ def acquire_domain(requested: int | None = None) -> DomainLock:
 
 
 # ----------------------------------------------------------------------------- processes
-_PR_SET_PDEATHSIG = 1
-
-
-def _die_with_parent() -> None:
-    """Child side: get SIGTERM when the bringup dies, even if it is SIGKILLed."""
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except OSError:
-        pass
-    os.setpgrp()   # own process group: the terminal's Ctrl-C reaches the bringup, which stops us in order
-
-
 class Fleet:
     """The processes of one mission."""
 
@@ -147,7 +135,7 @@ class Fleet:
         log = open(self.logdir / f"{name}.log", "ab")
         self.commands[name] = argv
         self.procs[name] = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                            preexec_fn=_die_with_parent)
+                                            preexec_fn=die_with_parent(signal.SIGTERM, own_group=True))
         log.close()
 
     def kill(self, name: str) -> None:
@@ -541,11 +529,8 @@ def main(args: list[str] | None = None) -> int:
                         help="fail (exit 1, naming what stalled) when no simulator step completes for S wall "
                              "seconds, or in real time when a controller is silent for S sim seconds (default 20)")
     ns = parser.parse_args(args)
-    lock = None
-    stop = {"signal": None}
 
     def on_signal(signum, _frame):
-        stop["signal"] = signum
         raise KeyboardInterrupt
 
     from auv_sim.bags.io import deferring_handler
@@ -554,7 +539,8 @@ def main(args: list[str] | None = None) -> int:
     # held while the recorder writes to the bag, so a stop never cuts a chunk in half.
     signal.signal(signal.SIGTERM, deferring_handler(on_signal))
     signal.signal(signal.SIGINT, deferring_handler(on_signal))
-    try:
+
+    def body() -> int:
         if ns.rate <= 0:
             raise ConfigError(f"--rate {ns.rate}: the real-time factor must be > 0")
         if ns.duration is not None and ns.duration <= 0:
@@ -568,36 +554,29 @@ def main(args: list[str] | None = None) -> int:
         if ns.bag and Path(ns.bag).exists():
             raise ConfigError(f"--bag {ns.bag}: exists already; bags are never overwritten, pick another name")
         lock = acquire_domain(ns.domain_id)
-        print(f"ROS_DOMAIN_ID={lock.domain} (attach with: ROS_DOMAIN_ID={lock.domain} "
-              f"ROS_AUTOMATIC_DISCOVERY_RANGE={ns.discovery.upper()} ros2 topic list)", flush=True)
-        bag_path = None
-        if not ns.no_bag:
-            # The domain id makes the name unique among bringups started in the same second.
-            bag_path = Path(ns.bag) if ns.bag else Path("bags") / time.strftime(
-                f"{sc.name}-%Y%m%d-%H%M%S-d{lock.domain}")
-            print(f"recording every topic into {bag_path}", flush=True)
-        opts = MissionOptions(realtime=ns.realtime, rate=ns.rate, duration=ns.duration, figures=not ns.no_figures,
-                              discovery=ns.discovery, bag_path=bag_path, restart_on_crash=ns.restart_on_crash,
-                              one_process=ns.one_process, stall_timeout=ns.stall_timeout)
-        m = run_mission(sc, out, lock.domain, opts)
+        try:
+            print(f"ROS_DOMAIN_ID={lock.domain} (attach with: ROS_DOMAIN_ID={lock.domain} "
+                  f"ROS_AUTOMATIC_DISCOVERY_RANGE={ns.discovery.upper()} ros2 topic list)", flush=True)
+            bag_path = None
+            if not ns.no_bag:
+                # The domain id makes the name unique among bringups started in the same second.
+                bag_path = Path(ns.bag) if ns.bag else Path("bags") / time.strftime(
+                    f"{sc.name}-%Y%m%d-%H%M%S-d{lock.domain}")
+                print(f"recording every topic into {bag_path}", flush=True)
+            opts = MissionOptions(realtime=ns.realtime, rate=ns.rate, duration=ns.duration, figures=not ns.no_figures,
+                                  discovery=ns.discovery, bag_path=bag_path, restart_on_crash=ns.restart_on_crash,
+                                  one_process=ns.one_process, stall_timeout=ns.stall_timeout)
+            m = run_mission(sc, out, lock.domain, opts)
+        finally:
+            lock.release()
         from auv_sim.metrics import summary
         print(summary(m))
         print(f"wrote {out / 'metrics.json'}")
         if ns.json:
             print(json_line(m))
         return EXIT_OK if m["spec"]["passed"] else EXIT_SPEC_FAILED
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except FormationError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_SPEC_FAILED
-    except KeyboardInterrupt:
-        print("stopped: every process this bringup started has been stopped", file=sys.stderr)
-        return 130
-    finally:
-        if lock is not None:
-            lock.release()
+
+    return run_main(body, interrupted="stopped: every process this bringup started has been stopped")
 
 
 if __name__ == "__main__":

@@ -20,20 +20,8 @@ import time
 from pathlib import Path
 
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE
+from auv_sim.ros.procs import die_with_parent
 from auv_sim.scenario import REPO
-
-_PR_SET_PDEATHSIG = 1
-
-
-def _die_with_parent() -> None:
-    import ctypes
-    import signal
-
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    except OSError:
-        pass
-
 
 class CpuHog:
     """``k`` processes spinning a core each while the context is open (they die with their parent)."""
@@ -43,7 +31,7 @@ class CpuHog:
         self.procs: list[subprocess.Popen] = []
 
     def __enter__(self) -> "CpuHog":
-        self.procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"], preexec_fn=_die_with_parent)
+        self.procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"], preexec_fn=die_with_parent())
                       for _ in range(self.k)]
         return self
 
