@@ -25,7 +25,7 @@ import numpy as np
 from auv_formation.control import FormationController
 from auv_formation.estimation import MeasurementConditioner
 from auv_sim.current import OceanCurrent
-from auv_sim.metrics import RunRecord
+from auv_sim.metrics import RunRecord, check_spec
 from auv_sim.model import ground_velocity
 from auv_sim.plant import FleetPlant
 from auv_sim.scenario import Scenario
@@ -80,7 +80,8 @@ class Log:
 
 @dataclass
 class BatchMetrics:
-    """Per-run metrics accumulated step by step (a batch keeps no time series)."""
+    """Per-run metrics accumulated step by step (a batch keeps no time series); the names are those of
+    ``metrics.json`` so :func:`auv_sim.metrics.check_spec` checks a run of a batch as it checks a study."""
 
     funnel_violations: np.ndarray
     funnel_violations_after_settle: np.ndarray
@@ -90,24 +91,29 @@ class BatchMetrics:
     max_edge_distance_m: np.ndarray
     min_pair_distance_m: np.ndarray
     leader_tracking_rms_m: np.ndarray
+    leader_tracking_max_after_settle_m: np.ndarray
     max_thrust_n: np.ndarray
+    saturated_share: np.ndarray
     settling_time_s: np.ndarray
     """Time after which every edge stays within the steady-state error [s] (inf if never)."""
     velocity_funnel_violations: np.ndarray
     first_violation_s: np.ndarray
     """nan when there was none."""
+    forces_finite: np.ndarray
     wall_time: float = 0.0
     extra: dict = field(default_factory=dict)
 
-    def passed(self, funnel, after_transient: bool = False) -> np.ndarray:
-        """Per run, the paper's specification against ground truth (as in ``metrics.json``'s ``spec``):
-        no funnel violation (with ``after_transient``: none after the settle time), max |e| after settling
-        below rho_inf, every pair above the safety distance, every edge below the sensing range, finite
-        forces. ``funnel`` is the controller's :class:`~auv_formation.control.FunnelSpec`."""
-        violations = self.funnel_violations_after_settle if after_transient else self.funnel_violations
-        return ((violations == 0) & (self.max_abs_edge_error_after_settle_m < funnel.steady_state_error)
-                & (self.min_pair_distance_m > funnel.safety_distance)
-                & (self.max_edge_distance_m < funnel.sensing_range) & np.isfinite(self.max_thrust_n))
+    CHECKED = ("funnel_violations", "velocity_funnel_violations", "min_pair_distance_m", "max_edge_distance_m",
+               "max_abs_edge_error_after_settle_m", "leader_tracking_rms_m", "leader_tracking_max_after_settle_m",
+               "max_thrust_n", "saturated_share", "forces_finite")
+
+    def run(self, r: int) -> dict:
+        """Run r's checked metrics as plain Python values."""
+        return {k: getattr(self, k)[r].item() for k in self.CHECKED}
+
+    def passed(self, spec) -> np.ndarray:
+        """Per run, whether it meets the whole specification ``spec`` (:class:`auv_sim.metrics.Spec`)."""
+        return np.array([check_spec(self.run(r), spec)["passed"] for r in range(len(self.funnel_violations))])
 
 
 class Simulation:
@@ -250,17 +256,23 @@ class _BatchSink:
         self.d_star = sc.formation.d_star()
         self.lo, self.hi = sc.controller.funnel.for_distances(self.d_star).bounds_over(t_grid)
         self.settle = sc.settle_time
+        self.steps = K
         self.ss = sc.controller.funnel.steady_state_error
         self.leader = sc.leader
         inf = np.full(R, np.inf)
+        nan = np.full(R, np.nan)
         self.m = BatchMetrics(funnel_violations=np.zeros(R, dtype=int),
                               funnel_violations_after_settle=np.zeros(R, dtype=int),
-                              max_abs_edge_error_after_settle_m=np.zeros(R), min_edge_distance_m=inf.copy(),
+                              max_abs_edge_error_after_settle_m=nan.copy(), min_edge_distance_m=inf.copy(),
                               max_edge_distance_m=np.zeros(R), min_pair_distance_m=inf.copy(),
-                              leader_tracking_rms_m=np.zeros(R), max_thrust_n=np.zeros(R),
+                              leader_tracking_rms_m=nan.copy(), leader_tracking_max_after_settle_m=nan.copy(),
+                              max_thrust_n=np.zeros(R), saturated_share=np.zeros(R),
                               settling_time_s=np.zeros(R), velocity_funnel_violations=np.zeros(R, dtype=int),
-                              first_violation_s=np.full(R, np.nan))
+                              first_violation_s=np.full(R, np.nan), forces_finite=np.ones(R, dtype=bool))
+        self.force_limit = sc.spec.max_force * (1.0 - 1e-9)
+        self.saturated = np.zeros(R)
         self.lead_sq = np.zeros(R)
+        self.lead_max = np.zeros(R)
         self.lead_n = 0
 
     def store(self, k: int, x, tau, st) -> None:
@@ -279,18 +291,26 @@ class _BatchSink:
         np.minimum(m.min_pair_distance_m, np.sqrt((dpp * dpp).sum(axis=0)).min(axis=1), out=m.min_pair_distance_m)
         big = (np.abs(e) >= self.ss).any(axis=1)
         m.settling_time_s = np.where(big, t, m.settling_time_s)
-        np.maximum(m.max_thrust_n, np.abs(tau[..., :3]).max(axis=(1, 2)), out=m.max_thrust_n)
+        force = np.abs(tau[..., :3])
+        np.maximum(m.max_thrust_n, force.max(axis=(1, 2)), out=m.max_thrust_n)
+        self.saturated += (force >= self.force_limit).any(axis=2).sum(axis=1)
+        m.forces_finite &= np.isfinite(tau).all(axis=(1, 2))
         if t >= self.settle:
             m.funnel_violations_after_settle += outside
-            np.maximum(m.max_abs_edge_error_after_settle_m, np.abs(e).max(axis=1),
-                       out=m.max_abs_edge_error_after_settle_m)
+            np.fmax(m.max_abs_edge_error_after_settle_m, np.abs(e).max(axis=1),
+                    out=m.max_abs_edge_error_after_settle_m)
             lead = p[:, :, self.leader].T - self.p_ref[k, :self.dims]
-            self.lead_sq += (lead * lead).sum(axis=1)
+            lead2 = (lead * lead).sum(axis=1)
+            self.lead_sq += lead2
+            np.maximum(self.lead_max, lead2, out=self.lead_max)
             self.lead_n += 1
         m.velocity_funnel_violations += (np.abs(st.v_err) >= st.rho_v).any(axis=(1, 2))
 
     def finish(self, wall: float) -> BatchMetrics:
         m = self.m
         m.wall_time = wall
-        m.leader_tracking_rms_m = np.sqrt(self.lead_sq / max(self.lead_n, 1))
+        if self.lead_n:                  # (a batch shorter than the settle time leaves them NaN: not evaluated)
+            m.leader_tracking_rms_m = np.sqrt(self.lead_sq / self.lead_n)
+            m.leader_tracking_max_after_settle_m = np.sqrt(self.lead_max)
+        m.saturated_share = self.saturated / (self.steps * self.sim.sc.n)
         return m

@@ -11,9 +11,8 @@ and starts, nominal plant) with:
 * when ``--realistic`` is given, also 5 % dropout and 20 ms latency on those streams
   (the robustness issue's test condition).
 
-The specification is checked against ground truth (:meth:`BatchMetrics.passed`: no funnel
-violation, max |e| after settling below rho_inf, no pair below the safety distance, no edge
-beyond the sensing range, finite forces). Prints a Markdown table
+The whole specification is checked against ground truth (:meth:`BatchMetrics.passed`, the checks of
+:func:`auv_sim.metrics.check_spec`). Prints a Markdown table
 (the one in the README, "Robustness") and writes ``envelope.json`` and ``envelope.csv``.
 """
 
@@ -45,7 +44,7 @@ def cell(config: str | None, base: dict, noise: float, rate: float, realistic: b
     sc = load_scenario(config, _merge(base, sensor_overrides(noise, rate, realistic)))
     sim = Simulation(sc, runs=runs, seeds=[seed + 1000 * k for k in range(runs)])
     m = sim.run()
-    ok = m.passed(sc.controller.funnel)
+    ok = m.passed(sc.spec)
     return {"noise_m": noise, "rate_hz": rate, "realistic": realistic, "runs": runs, "passed": int(ok.sum()),
             "pass_rate": float(ok.mean()), "median_max_err_m": float(np.median(m.max_abs_edge_error_after_settle_m)),
             "min_pair_distance_m": float(np.min(m.min_pair_distance_m)), "wall_time_s": m.wall_time}

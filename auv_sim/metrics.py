@@ -8,6 +8,7 @@ three producers (study log, live ROS run, bag) share one implementation.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from itertools import combinations
@@ -86,14 +87,46 @@ def breaches(rec: RunRecord) -> list[dict]:
     return out
 
 
-def compute_metrics(rec: RunRecord, settle_time: float, wall_time: float | None = None,
-                    safety_distance: float | None = None, sensing_range: float | None = None,
-                    steady_state_error: float | None = None) -> dict:
-    """The metrics of ``metrics.json`` (see README, "Metrics"); all floats are plain Python floats."""
+@dataclass(frozen=True)
+class Spec:
+    """What a run must meet: Theorem 1 of the paper as checks, plus what a real vehicle needs.
+
+    The funnel numbers are the controller's (``controller.funnel``), the force limit the thrusters'; the
+    leader's tracking and the share of saturated samples are the scenario's ``spec:`` section.
+    """
+
+    safety_distance: float = 0.4
+    """Every pair of vehicles stays farther apart [m] (collision avoidance)."""
+    sensing_range: float = 4.0
+    """Every edge stays shorter [m] (connectivity: relative localization)."""
+    steady_state_error: float = 0.1
+    """After ``settle_time``, every edge error stays below this [m] (rho_inf)."""
+    settle_time: float = 25.0
+    """When the steady-state checks start [s] (the funnels' exp(-t/5) has decayed by then)."""
+    leader_tracking_rms: float = 0.25
+    """After ``settle_time``, the leader's rms distance from its reference stays below this [m]."""
+    leader_tracking_max: float = 0.5
+    """... and its largest distance [m]."""
+    max_force: float = 30.0
+    """No commanded force beyond this per axis [N] (what the thrusters give)."""
+    max_saturated_share: float = 0.05
+    """At most this share of the vehicle-samples has a force axis at ``max_force`` (no chattering)."""
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Spec":
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: float(v) for k, v in data.items() if k in known})
+
+
+def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) -> dict:
+    """The metrics of ``metrics.json`` (see docs/metrics) and the specification's checks; plain Python floats."""
     e = rec.edge_errors()
     dist = e + rec.d_star
     inside = (e > -rec.rho_lo) & (e < rec.rho_hi)
-    settled = rec.t >= settle_time
+    settled = rec.t >= spec.settle_time
     p = rec.position[..., :rec.dims]
     pair_min = math.inf
     closest = None
@@ -115,9 +148,10 @@ def compute_metrics(rec: RunRecord, settle_time: float, wall_time: float | None 
         "leader_tracking_max_after_settle_m": float(lead_err[settled].max()) if settled.any() else math.nan,
         "max_thrust_n": float(np.abs(forces).max()),
         "max_torque_nm": float(np.abs(rec.tau[..., 3]).max()),
+        "saturated_share": saturated_share(forces, spec.max_force),
         "forces_finite": bool(np.isfinite(rec.tau).all()),
         "samples": int(len(rec.t)),
-        "settle_time_s": float(settle_time),
+        "settle_time_s": float(spec.settle_time),
         "sim_time_s": sim_time,
     }
     if rec.v_err is not None and rec.rho_v is not None:
@@ -131,22 +165,50 @@ def compute_metrics(rec: RunRecord, settle_time: float, wall_time: float | None 
     if wall_time is not None:
         m["wall_time_s"] = float(wall_time)
         m["realtime_factor"] = sim_time / wall_time if wall_time > 0 else math.inf
-    m["spec"] = check_spec(m, safety_distance, sensing_range, steady_state_error)
+    m["spec"] = check_spec(m, spec)
     return m
 
 
-def check_spec(m: dict, safety_distance: float | None, sensing_range: float | None,
-               steady_state_error: float | None) -> dict:
-    """The paper's claims, each as pass/fail with the measured value."""
-    checks = {"funnel_violations == 0": m["funnel_violations"] == 0, "forces finite": m["forces_finite"]}
-    if steady_state_error is not None and not math.isnan(m["max_abs_edge_error_after_settle_m"]):
-        # (not checked when the run ends before the settle time)
-        checks[f"max |e| after settle < {steady_state_error:g} m"] = m["max_abs_edge_error_after_settle_m"] < steady_state_error
-    if safety_distance is not None:
-        checks[f"min pair distance > {safety_distance:g} m"] = m["min_pair_distance_m"] > safety_distance
-    if sensing_range is not None:
-        checks[f"max edge distance < {sensing_range:g} m"] = m["max_edge_distance_m"] < sensing_range
-    return {"passed": all(checks.values()), "checks": checks}
+def saturated_share(forces: np.ndarray, limit: float) -> float:
+    """Share of the vehicle-samples (..., n, 3) with a force axis at ``limit`` [N]."""
+    if not forces.size:
+        return math.nan
+    return float(np.count_nonzero((np.abs(forces) >= limit * (1.0 - 1e-9)).any(axis=-1)) / (forces.size // 3))
+
+
+def check_spec(m: dict, spec: Spec) -> dict:
+    """Each claim of the specification: True (holds), False (fails) or None (not evaluated: a run shorter
+    than the settle time, a quantity that was not recorded, or a value that is not a number). The run
+    passes only when every check is True: NaN never reads as a pass."""
+    def below(key: str, bound: float):
+        v = m.get(key)
+        return None if v is None or not math.isfinite(v) else v < bound
+
+    def zero(key: str):
+        v = m.get(key)
+        return None if v is None else v == 0
+
+    rms, worst = below("leader_tracking_rms_m", spec.leader_tracking_rms), below("leader_tracking_max_after_settle_m",
+                                                                                  spec.leader_tracking_max)
+    share = below("saturated_share", spec.max_saturated_share + 1e-12)
+    peak = m.get("max_thrust_n")
+    checks = {
+        "distance funnels: every edge inside its funnel at every sample": zero("funnel_violations"),
+        "velocity funnels: every vehicle and axis inside its funnel": zero("velocity_funnel_violations"),
+        f"collision-free: every pair farther than {spec.safety_distance:g} m": (
+            None if m.get("min_pair_distance_m") is None else m["min_pair_distance_m"] > spec.safety_distance),
+        f"connected: every edge shorter than {spec.sensing_range:g} m": below("max_edge_distance_m", spec.sensing_range),
+        f"steady state: max |e| after {spec.settle_time:g} s below {spec.steady_state_error:g} m":
+            below("max_abs_edge_error_after_settle_m", spec.steady_state_error),
+        f"leader tracking after {spec.settle_time:g} s: rms below {spec.leader_tracking_rms:g} m, "
+        f"max below {spec.leader_tracking_max:g} m": None if rms is None or worst is None else rms and worst,
+        f"bounded inputs: peak force at most {spec.max_force:g} N, at most {100 * spec.max_saturated_share:g} % of "
+        f"samples saturated": (None if share is None or peak is None or not math.isfinite(peak)
+                               else peak <= spec.max_force * (1.0 + 1e-9) and share),
+        "forces finite": m.get("forces_finite"),
+    }
+    not_evaluated = [name for name, ok in checks.items() if ok is None]
+    return {"passed": all(ok is True for ok in checks.values()), "checks": checks, "not_evaluated": not_evaluated}
 
 
 def summary(m: dict) -> str:
@@ -158,8 +220,9 @@ def summary(m: dict) -> str:
         + ("  (run shorter than the settle time)" if math.isnan(m["max_abs_edge_error_after_settle_m"]) else ""),
         f"edge distance range          {m['min_edge_distance_m']:.3f} .. {m['max_edge_distance_m']:.3f} m",
         f"min pair distance            {m['min_pair_distance_m']:.3f} m (vehicles {m['closest_pair']})",
-        f"leader tracking rms          {m['leader_tracking_rms_m']:.3f} m",
-        f"max thrust / torque          {m['max_thrust_n']:.1f} N / {m['max_torque_nm']:.2f} N m",
+        f"leader tracking rms / max    {m['leader_tracking_rms_m']:.3f} / {m['leader_tracking_max_after_settle_m']:.3f} m",
+        f"max thrust / torque          {m['max_thrust_n']:.1f} N / {m['max_torque_nm']:.2f} N m, "
+        f"{100 * m['saturated_share']:.1f} % of samples saturated",
     ]
     if "velocity_funnel_violations" in m:
         lines.append(f"velocity funnel violations   {m['velocity_funnel_violations']}")
@@ -168,8 +231,11 @@ def summary(m: dict) -> str:
                      f"= {m['realtime_factor']:.{0 if m['realtime_factor'] >= 10 else 2}f}x real time")
     lines += breach_lines(m)
     for name, ok in spec["checks"].items():
-        lines.append(f"  [{'pass' if ok else 'FAIL'}] {name}")
-    lines.append("specification: " + ("PASSED" if spec["passed"] else "FAILED"))
+        lines.append(f"  [{'pass' if ok else ('n/a ' if ok is None else 'FAIL')}] {name}"
+                     + ("  (not evaluated)" if ok is None else ""))
+    lines.append("specification: " + ("PASSED" if spec["passed"] else
+                                      "NOT EVALUATED" if spec["not_evaluated"] and not any(
+                                          ok is False for ok in spec["checks"].values()) else "FAILED"))
     return "\n".join(lines)
 
 

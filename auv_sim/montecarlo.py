@@ -20,9 +20,8 @@ Every run draws, from its own seed:
 
 All runs advance as one array (``Simulation(runs=N)``). Writes into ``--out``
 (default ``out/montecarlo``): ``runs.csv`` (one row per run), ``summary.json``
-and ``montecarlo.png``; exits 0 when every run meets the specification after
-the transient and never comes below the safety distance, 1 otherwise, 2 for a
-bad config.
+and ``montecarlo.png``; exits 0 when every run meets the whole specification
+(:func:`auv_sim.metrics.check_spec`), 1 otherwise, 2 for a bad config.
 """
 
 from __future__ import annotations
@@ -87,7 +86,7 @@ def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> t
         draws.append(k)
     sim = Simulation(sc, x0=np.stack(starts, axis=1), runs=runs, seeds=seeds, plant_perturbation=perturbation)
     m = sim.run()
-    passed = m.passed(sc.controller.funnel, after_transient=True)
+    passed = m.passed(sc.spec)
     table = {
         "run": np.arange(runs), "seed": np.array(seeds), "passed": passed,
         "funnel_violations": m.funnel_violations, "funnel_violations_after_settle": m.funnel_violations_after_settle,

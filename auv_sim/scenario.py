@@ -22,6 +22,7 @@ from auv_formation.params import controller_from_section, trajectory_from_sectio
 from auv_formation.performance import check_funnel_spec
 from auv_formation.trajectory import Trajectory
 from auv_sim.current import CurrentSpec
+from auv_sim.metrics import Spec
 from auv_sim.model import LBV150Params
 from auv_sim.sensors import SensorsSpec, StreamSpec
 
@@ -94,6 +95,8 @@ class Scenario:
     sensors: SensorsSpec = field(default_factory=SensorsSpec)
     thrusters: Thrusters = field(default_factory=lambda: Thrusters())
     faults: tuple = ()
+    spec: Spec = field(default_factory=Spec)
+    """What a run of this scenario must meet (the metrics' checks)."""
     source: str = "<built-in>"
     merged: dict | None = field(default=None, repr=False, compare=False)
     """The config as loaded with its overrides (``--set``) merged in, when there were any: what another
@@ -209,6 +212,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     sensors = sensors_from_section(top.section("sensors"))
     thrusters = thrusters_from_section(top.section("thrusters"))
     faults = faults_from_list(top.raw("faults", []), formation.n)
+    spec = spec_from_section(top.section("spec"), controller, thrusters, settle)
     top.close()
     check_funnel_spec(formation.d_star(), controller.funnel.safety_distance, controller.funnel.sensing_range,
                       controller.funnel.steady_state_error, controller.funnel.decay_rate, where="controller.funnel")
@@ -229,9 +233,25 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         )
     sc = Scenario(name=name, seed=seed, duration=duration, settle_time=settle, physics_rate=physics_rate,
                   formation=formation, controller=controller, trajectory=trajectory, current=current,
-                  plant=plant, initial=initial, sensors=sensors, thrusters=thrusters, faults=faults, source=source)
+                  plant=plant, initial=initial, sensors=sensors, thrusters=thrusters, faults=faults, spec=spec,
+                  source=source)
     sc.check_initial(sc.initial_state())
     return sc
+
+
+def spec_from_section(s: Section, controller: ControllerSpec, thrusters: "Thrusters", settle: float) -> Spec:
+    """What a run must meet: the funnels of ``controller.funnel``, the thrusters' force, the settle time,
+    and the ``spec:`` section (leader tracking, share of saturated samples)."""
+    d = Spec()
+    f = controller.funnel
+    spec = Spec(safety_distance=f.safety_distance, sensing_range=f.sensing_range, steady_state_error=f.steady_state_error,
+                settle_time=settle,
+                leader_tracking_rms=s.number("leader_tracking_rms_m", d.leader_tracking_rms, low=0, low_open=True, unit="m"),
+                leader_tracking_max=s.number("leader_tracking_max_m", d.leader_tracking_max, low=0, low_open=True, unit="m"),
+                max_force=max(thrusters.max_force),
+                max_saturated_share=s.number("saturated_share_max", d.max_saturated_share, low=0, high=1))
+    s.close()
+    return spec
 
 
 def formation_from_section(s: Section, dims: int) -> Formation:

@@ -26,9 +26,7 @@ def run_study(sc: Scenario) -> tuple[dict, object]:
     sim = Simulation(sc)
     log = sim.run()
     rec = log.record(sc)
-    f = sc.controller.funnel
-    m = compute_metrics(rec, sc.settle_time, wall_time=log.wall_time, safety_distance=f.safety_distance,
-                        sensing_range=f.sensing_range, steady_state_error=f.steady_state_error)
+    m = compute_metrics(rec, sc.spec, wall_time=log.wall_time)
     m.update(scenario=sc.name, config=sc.source, seed=sc.seed, vehicles=sc.n,
              control_rate_hz=sc.controller.rate_hz, physics_rate_hz=sc.physics_rate,
              faults=[{"kind": f.kind, "vehicle": f.vehicle, "at_s": f.at_s} for f in sc.faults])

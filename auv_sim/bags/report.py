@@ -13,6 +13,7 @@ code 2.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -21,7 +22,7 @@ import yaml
 from auv_formation.errors import BagError
 from auv_sim.bags.io import deserialize, messages, open_bag
 from auv_sim.cli import finish_report, run_main
-from auv_sim.metrics import compute_metrics
+from auv_sim.metrics import Spec, compute_metrics
 from auv_sim.monitor import RecordBuilder, odometry_fields, status_values, vehicle_of
 
 GT_TYPE = "nav_msgs/msg/Odometry"
@@ -65,12 +66,28 @@ def record_from_bag(bag: str | Path):
     return b.build(), custom_data(Path(bag))
 
 
+def bag_spec(rec, meta: dict, settle_time: float | None = None) -> Spec:
+    """The specification a bag's run is checked against: what the bringup recorded in its metadata
+    (``custom_data.spec``), else the funnels the controllers reported in their status and the defaults
+    (a bag from elsewhere); ``settle_time`` overrides the settle time."""
+    try:
+        data = json.loads(meta["spec"]) if "spec" in meta else {}
+    except (TypeError, ValueError):
+        raise BagError("metadata.yaml: custom_data.spec is not JSON; it was written by another tool") from None
+    if not data:
+        status = getattr(rec, "spec", {})
+        data = {"safety_distance": status.get("safety_distance_m", Spec.safety_distance),
+                "sensing_range": status.get("sensing_range_m", Spec.sensing_range),
+                "steady_state_error": status.get("steady_state_error_m", Spec.steady_state_error),
+                "settle_time": float(meta.get("settle_time_s", Spec.settle_time))}
+    if settle_time is not None:
+        data["settle_time"] = settle_time
+    return Spec.from_dict(data)
+
+
 def report(bag: str | Path, settle_time: float | None = None) -> tuple[dict, object]:
     rec, meta = record_from_bag(bag)
-    settle = settle_time if settle_time is not None else float(meta.get("settle_time_s", 25.0))
-    spec = getattr(rec, "spec", {})
-    m = compute_metrics(rec, settle, safety_distance=spec.get("safety_distance_m"),
-                        sensing_range=spec.get("sensing_range_m"), steady_state_error=spec.get("steady_state_error_m"))
+    m = compute_metrics(rec, bag_spec(rec, meta, settle_time))
     m["bag"] = str(bag)
     return m, rec
 

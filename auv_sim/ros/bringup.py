@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import fcntl
+import json
 import os
 import signal
 import subprocess
@@ -263,6 +264,7 @@ class Mission:
         if opts.bag_path is not None:
             self.bag = BagWriter(opts.bag_path)
             self.bag._writer.set_custom_data("settle_time_s", repr(float(sc.settle_time)))
+            self.bag._writer.set_custom_data("spec", json.dumps(sc.spec.as_dict()))
             self.bag._writer.set_custom_data("scenario", Path(sc.source).read_text() if Path(sc.source).exists() else "")
             self.bag.open()
             # Subscribed to every topic of the mission before it starts (the simulator waits for it).
@@ -361,9 +363,7 @@ class Mission:
 
         sc, opts = self.sc, self.opts
         rec = self.monitor.builder().build()
-        f = sc.controller.funnel
-        m = compute_metrics(rec, sc.settle_time, wall_time=self.wall, safety_distance=f.safety_distance,
-                            sensing_range=f.sensing_range, steady_state_error=f.steady_state_error)
+        m = compute_metrics(rec, sc.spec, wall_time=self.wall)
         sim_status = self.sim_status
         m.update(scenario=sc.name, config=sc.source, seed=sc.seed, vehicles=sc.n,
                  control_rate_hz=sc.controller.rate_hz, physics_rate_hz=sc.physics_rate,

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from auv_sim.metrics import compute_metrics
+from auv_sim.metrics import Spec, compute_metrics
 from auv_sim.monitor import RecordBuilder
 
 
@@ -30,9 +30,9 @@ def test_samples_before_a_controllers_first_funnel_take_the_next_width_not_a_bre
     rec = b.build()
     assert np.isfinite(rec.rho_lo).all() and np.isfinite(rec.rho_hi).all()
     assert rec.rho_hi[0, 0] == rec.rho_hi[2, 0]      # auv0 (the edge's owner here) published it first at k = 2
-    m = compute_metrics(rec, settle_time=0.1)
+    m = compute_metrics(rec, Spec(settle_time=0.1))
     assert m["funnel_violations"] == 0
     # A real breach is still one.
     b.add_ground_truth("auv0", stamps[-1] + 20_000_000, (0.0, 0.0, 10.0), 0.0, (0.0, 0.0, 0.0), 0.0)
     b.add_ground_truth("auv1", stamps[-1] + 20_000_000, (1.9, 0.0, 10.0), 0.0, (0.0, 0.0, 0.0), 0.0)
-    assert compute_metrics(b.build(), settle_time=0.1)["funnel_violations"] == 1
+    assert compute_metrics(b.build(), Spec(settle_time=0.1))["funnel_violations"] == 1

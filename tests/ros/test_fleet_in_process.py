@@ -38,9 +38,7 @@ def test_whole_fleet_in_one_process_meets_the_specification_and_matches_the_stud
         rec = mon.builder().build()
         for node in (sim, *ctrls, mon):
             node.destroy_node()
-    f = sc.controller.funnel
-    m = compute_metrics(rec, sc.settle_time, wall_time=wall, safety_distance=f.safety_distance,
-                        sensing_range=f.sensing_range, steady_state_error=f.steady_state_error)
+    m = compute_metrics(rec, sc.spec, wall_time=wall)
     assert len(rec.t) == 45 * 25 + 1
     assert m["funnel_violations"] == 0
     assert m["max_abs_edge_error_after_settle_m"] < 0.1
