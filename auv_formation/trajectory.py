@@ -9,6 +9,7 @@ ramps down at the end of the path and holds its last point.
   3n, 3n, ... with every 90 degree turn the same way; each corner is rounded
   by a turn whose heading follows a quintic smoothstep (curvature and
   acceleration continuous).
+* :class:`Lawnmower` - the survey pattern: parallel tracks joined by smooth U-turns;
 * :class:`StraightLine` and :class:`Circle`.
 
 ``sample(t)`` is vectorised: ``t`` of shape (K,) gives ``p, v, a`` of shape
@@ -199,14 +200,84 @@ class Circle(_Common):
         return p, tan, np.full_like(s, sign / self.radius)
 
 
+def turn_shape(angle: float) -> tuple[float, float]:
+    """(along, across): how far a smooth turn by ``angle`` [rad] moves per metre of its length, parallel to
+    its entry direction and normal to it (towards the turn). Its heading follows a quintic smoothstep in arc
+    length, theta(q) = theta_0 + angle S(q), so curvature rises from zero and falls back to zero."""
+    S, _, _ = smoothstep5(_GL_X)
+    a = abs(angle)
+    return float(np.sum(_GL_W * np.cos(a * S))), float(np.sum(_GL_W * np.sin(a * S)))
+
+
 @dataclass(frozen=True)
-class CompassBox(_Common):
+class _Piecewise(_Common):
+    """A path of straight lines and smooth turns (C2: curvature continuous), laid out by :meth:`pieces`."""
+
+    def pieces(self) -> list[tuple]:
+        """The path from ``origin`` along ``heading``: ("line", length [m]) and ("turn", angle [rad, + is
+        clockwise seen from above], length [m]) in order."""
+        raise NotImplementedError
+
+    def _lay_out(self) -> None:
+        segs = []  # (kind, s0, start point, start heading, angle, length)
+        s = 0.0
+        point = np.asarray(self.origin, dtype=float)
+        th = float(self.heading)
+        for piece in self.pieces():
+            if piece[0] == "line":
+                segs.append(("line", s, point.copy(), th, 0.0, piece[1]))
+                point = point + piece[1] * np.array([math.cos(th), math.sin(th)])
+                s += piece[1]
+                continue
+            _, angle, s_turn = piece
+            segs.append(("turn", s, point.copy(), th, angle, s_turn))
+            along, across = turn_shape(angle)
+            d_in = np.array([math.cos(th), math.sin(th)])
+            d_n = math.copysign(1.0, angle) * np.array([-math.sin(th), math.cos(th)])
+            point = point + s_turn * (along * d_in + across * d_n)
+            th += angle
+            s += s_turn
+        object.__setattr__(self, "_segs", tuple(segs))
+        object.__setattr__(self, "_length", s)
+        object.__setattr__(self, "_starts", np.array([g[1] for g in segs]))
+
+    def length(self) -> float:
+        return self._length
+
+    def _path(self, s):
+        s = np.clip(s, 0.0, self._length)
+        idx = np.clip(np.searchsorted(self._starts, s, side="right") - 1, 0, len(self._segs) - 1)
+        p = np.empty((s.size, 2))
+        tan = np.empty((s.size, 2))
+        curv = np.zeros(s.size)
+        for k in np.unique(idx):
+            kind, s0, p0, th0, angle, s_turn = self._segs[k]
+            sel = idx == k
+            ds = s[sel] - s0
+            if kind == "line":
+                d = np.array([math.cos(th0), math.sin(th0)])
+                p[sel] = p0 + ds[:, None] * d
+                tan[sel] = d
+                continue
+            q = ds / s_turn
+            S, S1, _ = smoothstep5(q)
+            th = th0 + angle * S
+            tan[sel] = np.stack([np.cos(th), np.sin(th)], axis=-1)
+            curv[sel] = angle * S1 / s_turn
+            # Position: integrate the tangent from the turn's start (Gauss-Legendre, 16 nodes).
+            Sq, _, _ = smoothstep5(q[:, None] * _GL_X[None, :])
+            thq = th0 + angle * Sq
+            w = _GL_W[None, :] * ds[:, None]
+            p[sel] = p0 + np.stack([np.sum(w * np.cos(thq), axis=1), np.sum(w * np.sin(thq), axis=1)], axis=-1)
+        return p, tan, curv
+
+
+@dataclass(frozen=True)
+class CompassBox(_Piecewise):
     """Compass-box search: legs n, n, 2n, 2n, 3n, 3n, ... with all turns the same way.
 
-    Each corner is replaced by a smooth 90-degree turn that starts
-    ``corner_cut`` metres before the corner and ends ``corner_cut`` metres after
-    it; its heading follows a quintic smoothstep in arc length, so curvature
-    rises from zero and falls back to zero (C2 path).
+    Each corner is replaced by a smooth 90-degree turn (:func:`turn_shape`) that starts ``corner_cut``
+    metres before the corner and ends ``corner_cut`` metres after it.
     """
 
     kind: ClassVar[str] = "compass_box"
@@ -226,81 +297,67 @@ class CompassBox(_Common):
                 f"trajectory.corner_cut_m = {self.corner_cut}: a corner takes corner_cut metres from each "
                 f"adjacent leg, so it must be at most half the shortest leg ({self.leg / 2:g} m); lower it"
             )
-        lengths = [self.leg * (k // 2 + 1) for k in range(self.legs)]
-        # A quarter turn with heading theta(q) = (pi/2) S(q), q in [0, 1], moves
-        # s_turn * along parallel to the entry direction and s_turn * across
-        # normal to it; the entry displacement must equal the corner cut.
-        S, _, _ = smoothstep5(_GL_X)
-        along = float(np.sum(_GL_W * np.cos(0.5 * math.pi * S)))
-        across = float(np.sum(_GL_W * np.sin(0.5 * math.pi * S)))
-        s_turn = self.corner_cut / along
-        sign = 1.0 if self.clockwise else -1.0
-        segs = []  # (kind, s0, start point, start heading)
-        s = 0.0
-        point = np.asarray(self.origin, dtype=float)
-        th = float(self.heading)
-        for k, Lk in enumerate(lengths):
-            cut_in = self.corner_cut if k > 0 else 0.0
-            cut_out = self.corner_cut if k < self.legs - 1 else 0.0
-            straight = Lk - cut_in - cut_out
-            if straight > 0:
-                segs.append(("line", s, point.copy(), th))
-                point = point + straight * np.array([math.cos(th), math.sin(th)])
-                s += straight
-            if k < self.legs - 1:
-                segs.append(("turn", s, point.copy(), th))
-                d_in = np.array([math.cos(th), math.sin(th)])
-                d_n = sign * np.array([-math.sin(th), math.cos(th)])
-                point = point + s_turn * (along * d_in + across * d_n)
-                th += sign * 0.5 * math.pi
-                s += s_turn
-        object.__setattr__(self, "_segs", tuple(segs))
-        object.__setattr__(self, "_s_turn", s_turn)
-        object.__setattr__(self, "_sign", sign)
-        object.__setattr__(self, "_length", s)
-        object.__setattr__(self, "_starts", np.array([g[1] for g in segs]))
+        self._lay_out()
         self._check_ramps()
 
-    def length(self) -> float:
-        return self._length
+    def pieces(self) -> list[tuple]:
+        angle = (1.0 if self.clockwise else -1.0) * 0.5 * math.pi
+        along, _ = turn_shape(angle)
+        s_turn = self.corner_cut / along            # the turn's entry displacement is the corner cut
+        out: list[tuple] = []
+        for k in range(self.legs):
+            straight = self.leg * (k // 2 + 1) - (self.corner_cut if k > 0 else 0.0) - (
+                self.corner_cut if k < self.legs - 1 else 0.0)
+            if straight > 0:
+                out.append(("line", straight))
+            if k < self.legs - 1:
+                out.append(("turn", angle, s_turn))
+        return out
 
     def corners(self) -> np.ndarray:
         """The sharp corners of the unrounded pattern, shape (legs + 1, 2) [m, NED], start and end included."""
         pts = [np.asarray(self.origin, dtype=float)]
         th = float(self.heading)
+        sign = 1.0 if self.clockwise else -1.0
         for k in range(self.legs):
             Lk = self.leg * (k // 2 + 1)
             pts.append(pts[-1] + Lk * np.array([math.cos(th), math.sin(th)]))
-            th += self._sign * 0.5 * math.pi
+            th += sign * 0.5 * math.pi
         return np.array(pts)
 
-    def _path(self, s):
-        s = np.clip(s, 0.0, self._length)
-        idx = np.clip(np.searchsorted(self._starts, s, side="right") - 1, 0, len(self._segs) - 1)
-        p = np.empty((s.size, 2))
-        tan = np.empty((s.size, 2))
-        curv = np.zeros(s.size)
-        for k in np.unique(idx):
-            kind, s0, p0, th0 = self._segs[k]
-            sel = idx == k
-            ds = s[sel] - s0
-            if kind == "line":
-                d = np.array([math.cos(th0), math.sin(th0)])
-                p[sel] = p0 + ds[:, None] * d
-                tan[sel] = d
-                continue
-            q = ds / self._s_turn
-            S, S1, _ = smoothstep5(q)
-            th = th0 + self._sign * 0.5 * math.pi * S
-            tan[sel] = np.stack([np.cos(th), np.sin(th)], axis=-1)
-            curv[sel] = self._sign * 0.5 * math.pi * S1 / self._s_turn
-            # Position: integrate the tangent from the turn's start (Gauss-Legendre, 16 nodes).
-            Sq, _, _ = smoothstep5(q[:, None] * _GL_X[None, :])
-            thq = th0 + self._sign * 0.5 * math.pi * Sq
-            w = _GL_W[None, :] * ds[:, None]
-            p[sel] = p0 + np.stack([np.sum(w * np.cos(thq), axis=1), np.sum(w * np.sin(thq), axis=1)], axis=-1)
-        return p, tan, curv
+
+@dataclass(frozen=True)
+class Lawnmower(_Piecewise):
+    """Lawnmower survey (boustrophedon): ``tracks`` parallel tracks of ``track_length``, ``spacing`` apart,
+    joined by smooth U-turns alternately to one side and the other (the first one ``clockwise``), the
+    pattern seabed surveys fly most. A U-turn (:func:`turn_shape` by 180 degrees) moves exactly
+    ``spacing`` across and nothing along, so every track starts where the last one ended, shifted."""
+
+    kind: ClassVar[str] = "lawnmower"
+    track_length: float = option(20.0, "track_length_m", low=0, low_open=True, unit="m")
+    """Length of each straight track [m]."""
+    spacing: float = option(6.0, "spacing_m", low=0, low_open=True, unit="m")
+    """Distance between neighbouring tracks [m] (the U-turns' width)."""
+    tracks: int = option(3, "tracks", "integer", low=1)
+    """Number of tracks flown."""
+    clockwise: bool = option(True, "clockwise", "boolean")
+    """Direction of the first U-turn, seen from above."""
+
+    def __post_init__(self) -> None:
+        validate(self, "trajectory")
+        self._lay_out()
+        self._check_ramps()
+
+    def pieces(self) -> list[tuple]:
+        s_turn = self.spacing / turn_shape(math.pi)[1]
+        first = 1.0 if self.clockwise else -1.0
+        out: list[tuple] = []
+        for k in range(self.tracks):
+            out.append(("line", self.track_length))
+            if k < self.tracks - 1:
+                out.append(("turn", first * (-1.0) ** k * math.pi, s_turn))
+        return out
 
 
-KINDS: dict[str, type] = {cls.kind: cls for cls in (CompassBox, StraightLine, Circle)}
+KINDS: dict[str, type] = {cls.kind: cls for cls in (CompassBox, StraightLine, Circle, Lawnmower)}
 """Every trajectory a config can name (``trajectory: {kind: ...}``): its kind -> its class."""

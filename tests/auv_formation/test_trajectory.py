@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from auv_formation.errors import ConfigError
-from auv_formation.trajectory import Circle, CompassBox, StraightLine
+from auv_formation.trajectory import Circle, CompassBox, Lawnmower, StraightLine
 
 
 def test_compass_box_legs_grow_n_n_2n_2n_with_turns_one_way():
@@ -69,3 +69,36 @@ def test_bad_trajectory_parameters_name_the_field():
         CompassBox(speed=-1.0)
     with pytest.raises(ConfigError, match="legs"):
         CompassBox(legs=0)
+
+
+def test_lawnmower_flies_parallel_tracks_spacing_apart_joined_by_smooth_u_turns():
+    lm = Lawnmower(track_length=20.0, spacing=6.0, tracks=3, speed=0.4, start_time=0.0, ramp_time=4.0)
+    t = np.linspace(0, lm.duration() + 5, 40001)
+    dt = t[1] - t[0]
+    p, v, a = lm.sample(t)
+    np.testing.assert_allclose(np.gradient(p, dt, axis=0)[1:-1], v[1:-1], atol=1e-4)
+    np.testing.assert_allclose(np.gradient(v, dt, axis=0)[1:-1], a[1:-1], atol=2e-4)
+    assert np.abs(np.diff(a, axis=0)).max() / dt < 1.0          # acceleration continuous (C2)
+    assert np.linalg.norm(v, axis=1).max() <= 0.4 + 1e-9
+    # Along the tracks (north, then south, then north) and 6 m apart (east); it ends on the third.
+    north, east = p[:, 0], p[:, 1]
+    on_track = np.abs(v[:, 1]) < 1e-9
+    assert set(np.round(east[on_track], 6)) == {0.0, 6.0, 12.0}
+    # (a turn's heading leaves the track as q^3, so 'on track' reaches a few mm into each turn)
+    assert north[on_track].min() == pytest.approx(0.0, abs=0.01)
+    assert north[on_track].max() == pytest.approx(20.0, abs=0.01)
+    # The U-turns bulge past the track ends (a smooth turn is wider than a semicircle of radius 3 m).
+    assert 3.0 < -north.min() < 6.0 and 3.0 < north.max() - 20.0 < 6.0
+    np.testing.assert_allclose(p[-1, :2], [20.0, 12.0], atol=1e-9)
+    assert lm.length() > 3 * 20.0 + 2 * 6.0
+
+
+def test_lawnmower_reads_from_a_config_with_its_own_keys():
+    from auv_formation.config import Section
+    from auv_formation.params import trajectory_from_section
+
+    lm = trajectory_from_section(Section({"kind": "lawnmower", "track_length_m": 30, "spacing_m": 4, "tracks": 5,
+                                          "speed_mps": 0.4}, "trajectory"))
+    assert isinstance(lm, Lawnmower) and (lm.track_length, lm.spacing, lm.tracks) == (30.0, 4.0, 5)
+    with pytest.raises(ConfigError, match=r"trajectory\.tracks = 0: must be >= 1"):
+        trajectory_from_section(Section({"kind": "lawnmower", "tracks": 0}, "trajectory"))
