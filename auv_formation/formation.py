@@ -1,9 +1,37 @@
 """Desired formations: shapes, sensing graphs and desired distances d*_ij.
 
-A formation is a set of desired relative positions ``q`` (n, dim) [m] and a
-minimally and infinitesimally rigid graph on them; the controller only uses
-the distances ``d*_ij = ||q_i - q_j||`` of the graph's edges (distance-based
-formation: the shape is defined up to rotation, translation and reflection).
+A formation is a set of desired relative positions ``q`` (n, dim) [m] and an
+infinitesimally rigid graph on them; the controller only uses the distances
+``d*_ij = ||q_i - q_j||`` of the graph's edges (distance-based formation: the
+shape is defined up to rotation, translation and reflection).
+
+The paper assumes a *minimally* rigid graph (dim n - dim(dim+1)/2 edges), as its
+Figure 5 graph is; the generators build one on request (``graph="minimal"``, a
+Henneberg construction), but by default they brace the shape (``graph="braced"``):
+every pair of vehicles at the lattice spacing, plus edges to the nearest vehicle
+until the graph is generically *globally* rigid (stress test,
+:func:`~auv_formation.graph.globally_rigid`). Two reasons:
+
+* **No flips.** A minimally rigid graph has other realizations with every edge at
+  its desired length: in the paper's square vehicle 3 can sit on top of vehicle 1.
+  The funnels guard edges only, so such a realization is invisible to them; a
+  globally rigid graph has none (every realization with the desired edge lengths is
+  the desired shape, up to a rigid motion).
+* **Stiffness.** A minimally rigid graph of many vehicles is a long chain of
+  triangles: its rigidity matrix's smallest non-zero singular value
+  (:func:`~auv_formation.graph.stiffness`) falls with the fleet's size (0.23 at 10
+  vehicles, 0.06 at 25, 0.009 at 100, against 0.52 for the paper's square), so edge
+  errors inside their funnels can still bend the shape by metres and the bending
+  mode converges slowly; the braced lattice keeps it at 0.25-0.53 up to 100
+  vehicles (0.37-0.47 for the 3D lattices of 12 and 27).
+
+With redundant edges R R^T is singular, but for realizable desired distances the
+edge errors lie (to first order) in the range of R, where R R^T is positive
+definite with that singular value squared as its smallest eigenvalue: the local
+argument of the paper's proof goes through with it (the redundantly rigid case of
+distance-based gradient control, e.g. Sun, Mou, Anderson and Cao 2016). The
+paper's own formation keeps its Figure 5 graph; flips there are kept out by the
+leader's forming phase and collision avoidance (:mod:`auv_formation.pace`).
 """
 
 from __future__ import annotations
@@ -14,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_formation.errors import ConfigError
-from auv_formation.graph import Graph, require_minimally_rigid
+from auv_formation.graph import Graph, globally_rigid, require_minimally_rigid, require_rigid, required_rank
 
 #: The paper's Figure 5 graph on the 1 m square with the leader (0) at its centre.
 PAPER_EDGES = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 4), (2, 3), (3, 4))
@@ -40,10 +68,16 @@ class Formation:
         """Desired distance of every edge, in edge order [m]."""
         return self.graph.distances(self.q)
 
-    def check(self, what: str = "formation") -> "Formation":
-        """Raise :class:`GraphError` unless the desired framework is minimally and infinitesimally rigid."""
-        require_minimally_rigid(self.graph, self.dim, self.q, what=what)
+    def check(self, what: str = "formation", minimal: bool = True) -> "Formation":
+        """Raise :class:`GraphError` unless the desired framework is infinitesimally rigid (and, with
+        ``minimal``, minimally rigid)."""
+        (require_minimally_rigid if minimal else require_rigid)(self.graph, self.dim, self.q, what=what)
         return self
+
+    @property
+    def minimal(self) -> bool:
+        """Whether the graph has exactly the dim n - dim(dim+1)/2 edges of a minimally rigid one."""
+        return self.graph.m == required_rank(self.n, self.dim)
 
 
 def square(side: float = 1.0, edges: tuple[tuple[int, int], ...] = PAPER_EDGES, dim: int = 2) -> Formation:
@@ -110,9 +144,48 @@ def _henneberg(points: np.ndarray, n: int, reach: float) -> tuple[np.ndarray, tu
     return points[placed], tuple(edges)
 
 
-def lattice(n: int, spacing: float, dim: int = 2) -> Formation:
+GRAPHS = ("braced", "minimal")
+"""How a generator joins its vehicles: every pair at the spacing, or a minimally rigid Henneberg graph."""
+
+
+def _braced(q: np.ndarray, spacing: float, minimal: tuple[tuple[int, int], ...]) -> tuple[tuple[int, int], ...]:
+    """A generically globally rigid graph on ``q``: every pair at ``spacing`` [m] (to 1e-6 relative) and the
+    ``minimal`` graph's edges, then, while the stress test (:func:`~auv_formation.graph.globally_rigid`)
+    fails, the least connected vehicle joined to its nearest vehicle not yet joined (a lattice's corners
+    and rims have only two or three neighbours at the spacing, and a vehicle with ``dim`` neighbours can
+    mirror across them)."""
+    n, dim = q.shape
+    gap = np.linalg.norm(q[:, None] - q[None], axis=-1)
+    joined = np.abs(gap - spacing) < 1e-6 * spacing
+    for a, b in minimal:
+        joined[a, b] = joined[b, a] = True
+    np.fill_diagonal(joined, False)
+
+    def edges() -> tuple[tuple[int, int], ...]:
+        i, j = np.nonzero(np.triu(joined, 1))
+        return tuple((int(a), int(b)) for a, b in zip(i, j))
+
+    while not globally_rigid(Graph(n, edges()), dim):
+        free = ~joined & ~np.eye(n, dtype=bool)
+        if not free.any():
+            break                                            # complete: nothing left to add
+        degree = np.where(free.any(axis=1), joined.sum(axis=1), n)
+        a = int(np.argmin(degree))
+        b = int(np.argmin(np.where(free[a], gap[a], np.inf)))
+        joined[a, b] = joined[b, a] = True
+    return edges()
+
+
+def _check_graph(graph: str) -> None:
+    if graph not in GRAPHS:
+        raise ConfigError(f"formation.graph = {graph!r}: must be one of {', '.join(GRAPHS)}")
+
+
+def lattice(n: int, spacing: float, dim: int = 2, graph: str = "braced") -> Formation:
     """``n`` vehicles on a triangular lattice (stacked, offset layers in 3D) of ``spacing`` [m], leader 0 at
-    the front, rows astern (south); edges by a Henneberg construction (see :func:`_henneberg`)."""
+    the front, rows astern (south). The vehicles are picked in a Henneberg order (see :func:`_henneberg`),
+    whose edges are the ``minimal`` graph; ``braced`` (default) makes it globally rigid (see :func:`_braced`)."""
+    _check_graph(graph)
     if not (isinstance(n, int) and n >= dim + 1):
         raise ConfigError(f"fleet.vehicles = {n}: a {dim}D lattice formation needs at least {dim + 1} vehicles")
     if not spacing > 0:
@@ -133,12 +206,16 @@ def lattice(n: int, spacing: float, dim: int = 2) -> Formation:
         pts = pts[np.lexsort((pts[:, 1], -pts[:, 0]))]          # row by row from the front
     q, edges = _henneberg(pts * spacing, n, reach=1.8 * spacing)
     q[:, 1] -= q[:, 1].mean()
-    return Formation(q, Graph(n, edges), 0)
+    return Formation(q, Graph(n, edges if graph == "minimal" else _braced(q, spacing, edges)), 0)
 
 
-def ring(n: int, spacing: float) -> Formation:
-    """``n`` vehicles on a circle, neighbours ``spacing`` [m] apart, each joined to the two before it
-    (three points of a circle are never collinear: minimally and infinitesimally rigid); leader 0."""
+def ring(n: int, spacing: float, graph: str = "braced") -> Formation:
+    """``n`` vehicles on a circle, neighbours ``spacing`` [m] apart, leader 0. ``minimal``: each joined to
+    the two before it (three points of a circle are never collinear: minimally and infinitesimally rigid);
+    ``braced`` (default): each joined to the two on either side around the whole ring (2n edges, the
+    circulant C_n(1, 2), globally rigid; at 8 vehicles its smallest singular value is 0.39 against the
+    minimal graph's 0.05)."""
+    _check_graph(graph)
     if not (isinstance(n, int) and n >= 3):
         raise ConfigError(f"fleet.vehicles = {n}: a ring formation needs at least 3 vehicles")
     if not spacing > 0:
@@ -146,5 +223,10 @@ def ring(n: int, spacing: float) -> Formation:
     radius = spacing / (2.0 * math.sin(math.pi / n))
     a = np.arange(n) * 2.0 * math.pi / n
     q = np.stack([radius * (np.cos(a) - 1.0), radius * np.sin(a)], axis=1)     # leader 0 at the front
-    edges = [(0, 1)] + [(u, v) for v in range(2, n) for u in (v - 2, v - 1)]
+    if graph == "minimal" or n <= 4:
+        edges = [(0, 1)] + [(u, v) for v in range(2, n) for u in (v - 2, v - 1)]
+        if n == 4 and graph == "braced":
+            edges.append((0, 3))                                    # K4
+    else:
+        edges = sorted({tuple(sorted((i, (i + k) % n))) for i in range(n) for k in (1, 2)})
     return Formation(q, Graph(n, tuple(edges)), 0)

@@ -419,3 +419,54 @@ def require_minimally_rigid(graph: Graph, dim: int, p: np.ndarray | None = None,
     if not report.minimally_rigid:
         raise GraphError(f"{what}: " + "; ".join(report.problems()))
     return report
+
+
+def require_rigid(graph: Graph, dim: int, p: np.ndarray | None = None, what: str = "graph") -> RigidityReport:
+    """Raise :class:`GraphError` unless ``graph`` (at ``p``) is infinitesimally rigid; redundant edges are
+    allowed (see :mod:`auv_formation.formation` for what they do to the paper's argument)."""
+    report = rigidity_report(graph, dim, p)
+    if not report.infinitesimally_rigid:
+        raise GraphError(f"{what}: " + "; ".join(x for x in report.problems() if x.startswith("not infinitesimally")))
+    return report
+
+
+def stiffness(graph: Graph, dim: int, p: np.ndarray) -> float:
+    """The smallest non-zero singular value of the rigidity matrix at ``p`` (its ``required_rank``-th largest).
+
+    How firmly the edges hold the shape: an edge error vector ``e`` inside its funnels can bend the
+    framework by up to about ``|e| / stiffness`` [m]. 0 when the framework is not infinitesimally rigid.
+    """
+    s = np.linalg.svd(graph.rigidity_matrix(np.asarray(p, dtype=float)), compute_uv=False)
+    k = required_rank(graph.n, dim)
+    return float(s[k - 1]) if len(s) >= k and k > 0 else 0.0
+
+
+def globally_rigid(graph: Graph, dim: int, seed: int = 12345) -> bool:
+    """Whether ``graph`` is generically *globally* rigid in ``dim`` D: every realization with the same edge
+    lengths is congruent, so no vehicle can "flip" to a mirror position that keeps every edge.
+
+    The stress test of Gortler, Healy and Thurston (2010): at generic positions, some equilibrium stress
+    ``w`` (``R^T w = 0``) has a stress matrix ``Omega = sum_ij w_ij (e_i - e_j)(e_i - e_j)^T`` of rank
+    ``n - dim - 1``; with ``n <= dim + 1`` only the complete graph is.
+    """
+    n = graph.n
+    if n <= dim + 1:
+        return graph.m == n * (n - 1) // 2
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(n, dim))
+    R = graph.rigidity_matrix(p)
+    u, s, _ = np.linalg.svd(R, full_matrices=True)
+    rank = int((s > 1e-9 * s[0]).sum())
+    stresses = u[:, rank:]                                  # left null space of R: (m, m - rank)
+    if stresses.shape[1] == 0:
+        return False
+    # R's rows are unit vectors, so its left null space holds w_ij ||p_i - p_j||: divide the length out
+    w = (stresses @ rng.normal(size=stresses.shape[1])) / graph.distances(p)
+    i, j = np.asarray(graph.edges).T
+    omega = np.zeros((n, n))
+    np.add.at(omega, (i, j), -w)
+    np.add.at(omega, (j, i), -w)
+    np.add.at(omega, (i, i), w)
+    np.add.at(omega, (j, j), w)
+    ev = np.abs(np.linalg.eigvalsh(omega))
+    return int((ev > 1e-8 * ev.max()).sum()) == n - dim - 1
