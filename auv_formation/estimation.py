@@ -139,6 +139,8 @@ class MeasurementConditioner:
         self.acc_t = np.full((ACCEL_HISTORY,) + B + (n,), -np.inf)
         self.acc_w = np.zeros((ACCEL_HISTORY,) + B + (n, 3))   # [m/s^2, compass axes], gravity removed
         self._have_acc = False
+        self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        """Relative positions (accepted mask, body-frame value, stamp) not yet tracked by the filter."""
 
     # -- validation --------------------------------------------------------
     def _accept(self, mask: np.ndarray, values: np.ndarray, stamp: np.ndarray, last: np.ndarray,
@@ -176,16 +178,25 @@ class MeasurementConditioner:
         """Relative positions (..., H, 3) [m, body frame of the owner] acquired at ``stamp`` (..., H) [s]."""
         rel_body = np.asarray(rel_body, dtype=float)
         stamp = _stamps(stamp, mask)
-        if self.spec.filter:
-            # Compass axes need the owner's heading: wait for its first IMU sample.
-            mask = np.asarray(mask, dtype=bool) & np.isfinite(self.t_imu[..., self.owner])
         ok = self._accept(mask, rel_body, stamp, self.t_rel, now)
         if not np.count_nonzero(ok):
             return
         # The distance law uses the latest measurement itself (a smoothing filter's lag destabilises the
-        # formation's fast modes); the alpha-beta filter estimates the relative velocity only.
+        # formation's fast modes); the alpha-beta filter estimates the relative velocity only. It runs when
+        # the step's measurements are read, so the order in which a step's messages arrive (a ROS node
+        # takes them as they come, the IMU usually last) does not matter.
         self.rel = np.where(ok[..., None], rel_body, self.rel)
+        self.t_rel = np.where(ok, stamp, self.t_rel)
         if self.spec.filter:
+            self._pending.append((ok, rel_body.copy(), stamp))
+
+    def _track_neighbours(self) -> None:
+        """The alpha-beta update of every relative position submitted since the last read."""
+        for ok, rel_body, stamp in self._pending:
+            # Compass axes need the owner's heading: nothing is tracked before its first IMU sample.
+            ok = ok & np.isfinite(self.t_imu[..., self.owner])
+            if not np.count_nonzero(ok):
+                continue
             z = rotate(rel_body, phasor(self._heading_at(stamp)))        # compass axes
             own_v = self._own_velocity()[..., self.owner, :]
             lag = (stamp - self.t_dr) if self.t_dr is not None else np.zeros(stamp.shape)
@@ -204,7 +215,7 @@ class MeasurementConditioner:
             self.q_est = np.where(ok[..., None], new_q, self.q_est)
             self.w_est = np.where(ok[..., None], new_w, self.w_est)
             self.t_rel_update = np.where(ok, stamp, self.t_rel_update)
-        self.t_rel = np.where(ok, stamp, self.t_rel)
+        self._pending.clear()
 
     def submit_dvl(self, mask, velocity, stamp, now: float) -> None:
         """Body velocity over ground (..., n, 3) [m/s, FRD] at ``stamp`` [s]."""
@@ -304,6 +315,7 @@ class MeasurementConditioner:
         # Heading now: the last heading advanced by the gyro over its age (bounded by the timeout).
         heading = self.heading + self.nu[..., 3] * _clip(np.where(imu_ok, age_imu, 0.0), 0.0, s.imu_timeout_s)
         if s.filter:
+            self._track_neighbours()
             # Dead-reckon the own position to t (compass axes) with the held DVL and heading.
             own_v = self._own_velocity(heading)
             if self.t_dr is not None:
