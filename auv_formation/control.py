@@ -32,14 +32,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
 
 from auv_formation.errors import ConfigError
 from auv_formation.schema import option, section, validate
 from auv_formation.performance import (DistanceFunnel, inside_distance_funnel, modulated_distance_error,
                                        modulated_velocity_error)
+from auv_formation.pace import Pace, PaceSpec
 from auv_formation.trajectory import Trajectory
 
 
@@ -48,15 +47,15 @@ from auv_formation.trajectory import Trajectory
 class Gains:
     """Control gains of eqs. 10 and 15 (see README, "Gains", for why they differ from the paper's)."""
 
-    k_E: float = option(0.015, "k_E", low=0, low_open=True)
+    k_E: float = option(0.005, "k_E", low=0, low_open=True)
     """Distance-law gain [m^2/s] (paper: 1, continuous time)."""
-    k_P: float = option(2.0, "k_P", low=0, low_open=True)
+    k_P: float = option(1.0, "k_P", low=0, low_open=True)
     """Leader position gain [1/s] (paper: 5)."""
     k_V: float = option(14.0, "k_V", low=0, low_open=True)
     """Velocity-law gain [N m/s] (paper: 100)."""
-    k_I: float = option(5.0, "k_I", low=0)
+    k_I: float = option(2.0, "k_I", low=0)
     """Followers' integral gain on their distance-law velocity [1/s] (0: the paper's law exactly)."""
-    k_F: float = option(0.0, "k_F", low=0)
+    k_F: float = option(1.0, "k_F", low=0)
     """Followers' feedforward of their neighbours' mean velocity over ground, estimated from relative
     positions and their own DVL (needs ``measurements.filter``; 0: off, 1: full). It lets a follower
     move with its neighbours before a distance error builds up, so the distance gain can stay low
@@ -209,8 +208,10 @@ class FunnelSpec:
 class ConditionerSpec:
     """How measurements are validated, held and filtered (controller parameters ``measurements.*``)."""
 
-    filter: bool = option(False, "filter", "boolean")
-    """Smooth relative positions with an alpha-beta filter (for noisy sensors)."""
+    filter: bool = option(True, "filter", "boolean")
+    """Track each neighbour with an alpha-beta filter: its velocity over ground for the ``k_F`` feedforward,
+    and latency compensation of noisy, late measurements (the distance law sees the raw measurement
+    unless ``smooth``)."""
     alpha: float = option(0.3, "alpha", low=0, low_open=True, high=1)
     """Alpha-beta position gain per update (0 < alpha <= 1; beta = alpha^2 / (2 - alpha))."""
     neighbour_timeout_s: float = option(1.0, "neighbour_timeout_s", low=0, low_open=True, unit="s")
@@ -251,6 +252,7 @@ class ControllerSpec:
     limits: Limits = section(Limits, "limits")
     measurements: ConditionerSpec = section(ConditionerSpec, "measurements")
     avoidance: AvoidanceSpec = section(AvoidanceSpec, "avoidance")
+    pace: PaceSpec = section(PaceSpec, "pace")
 
     def check_avoidance(self) -> None:
         """Raise unless the avoidance radius exceeds the safety distance (call after the funnel checks)."""
@@ -452,11 +454,13 @@ class Status:
     evaluates them afterwards, in one vectorised pass).
     """
 
-    __slots__ = ("t", "e", "rho_lo", "rho_hi", "v_d", "v_err", "rho_v", "tau", "limits", "rel_ok")
+    __slots__ = ("t", "e", "rho_lo", "rho_hi", "v_d", "v_err", "rho_v", "tau", "limits", "rel_ok", "p_ref", "v_ref",
+                 "s_ref")
 
     def __init__(self, t: float, e: np.ndarray, rho_lo: np.ndarray, rho_hi: np.ndarray, v_d: np.ndarray,
                  v_err: np.ndarray, rho_v: np.ndarray, tau: np.ndarray, limits: np.ndarray,
-                 rel_ok: np.ndarray | None) -> None:
+                 rel_ok: np.ndarray | None, p_ref: np.ndarray | None = None, v_ref: np.ndarray | None = None,
+                 s_ref: np.ndarray | None = None) -> None:
         self.t = t
         """Mission time [s]."""
         self.e = e
@@ -476,6 +480,12 @@ class Status:
         self.limits = limits
         """Per-axis command limits (4,) [N, N m]."""
         self.rel_ok = rel_ok
+        self.p_ref = p_ref
+        """The leader's paced reference position (*B, 3) [m, NED]; None when no leader is served."""
+        self.v_ref = v_ref
+        """... and velocity (*B, 3) [m/s]."""
+        self.s_ref = s_ref
+        """... and reference time (*B,) [s]: the schedule is ``t - s_ref`` late."""
 
     @property
     def edge_inside(self) -> np.ndarray:
@@ -506,9 +516,9 @@ class FormationController:
         Desired distance of each half-edge's edge [m].
     leader : (n,) bool
         Which of the served vehicles is the leader.
-    reference : callable t -> (p_d, v_d), or None
-        The leader's reference position [m, NED] and velocity [m/s] (shape (3,)),
-        required if a leader is served; see :func:`reference_from`.
+    trajectory : Trajectory or None
+        The leader's planned reference, required if a leader is served; the leader flies it at the
+        pace of :class:`auv_formation.pace.Pace` (``spec.pace``).
     batch_shape : tuple
         Leading batch axes (independent runs) of every measurement.
     upstream : (H,) bool or None
@@ -517,8 +527,8 @@ class FormationController:
     """
 
     def __init__(self, spec: ControllerSpec, owner: np.ndarray, d_star: np.ndarray, leader: np.ndarray,
-                 reference: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None,
-                 batch_shape: tuple[int, ...] = (), upstream: np.ndarray | None = None) -> None:
+                 trajectory: Trajectory | None = None, batch_shape: tuple[int, ...] = (),
+                 upstream: np.ndarray | None = None) -> None:
         self.spec = spec
         self.owner = np.asarray(owner, dtype=np.intp)
         self.leader = np.asarray(leader, dtype=bool)
@@ -528,9 +538,9 @@ class FormationController:
         self.funnel = spec.funnel.for_distances(d_star)
         lo0, hi0 = self.funnel.bounds(0.0)
         self._w0 = float(min(lo0.min(initial=np.inf), hi0.min(initial=np.inf)) - self.funnel.rho_inf) if lo0.size else 0.0
-        if self.leader.any() and reference is None:
+        if self.leader.any() and trajectory is None:
             raise ConfigError("trajectory: the leader needs a reference trajectory")
-        self.reference = reference
+        self.trajectory = trajectory
         self.S = segment_matrix(self.owner, self.n)
         self.upstream = (np.ones(len(self.owner)) if upstream is None
                          else np.asarray(upstream, dtype=bool).astype(float))
@@ -552,6 +562,9 @@ class FormationController:
         # A slice keeps the leader's rows views (no fancy-index copies in the hot path).
         self._li = slice(int(self._leader_idx[0]), int(self._leader_idx[0]) + 1) if self._leader_idx.size else None
         self._followers = ~self.leader[:, None]
+        self._lead_h = (self.owner == self._leader_idx[0]) if self._leader_idx.size else None
+        """The leader's own half-edges (its pace reads their errors)."""
+        self.pace = Pace(trajectory, spec.pace, self.batch_shape) if self._li is not None else None
         self.reset()
 
     def reset(self) -> None:
@@ -578,6 +591,10 @@ class FormationController:
         self._any_outside = False
         self._any_given_up = False
         self.last_t: float | None = None
+        self.p_ref: np.ndarray | None = None
+        """The leader's last reference position (*B, 3) [m, NED] (None: not a leader, or no step yet)."""
+        if self.pace is not None:
+            self.pace.reset()
 
     def _narrowest(self, t: float) -> float:
         """Smallest funnel width over every edge and side at time t [m] (a cheap pre-check for breaches)."""
@@ -665,11 +682,12 @@ class FormationController:
             mean *= gains.k_F * self._followers
             compass = mean if compass is None else compass + mean
         li = self._li
+        p_d = v_ref = s_ref = None
         if li is not None:
-            p_d, v_ref = self.reference(t)
+            p_d, v_ref, s_ref = self._reference(t, m, e, rel_ok, health)
             if compass is None:
                 compass = np.zeros(v_d.shape)
-            track = leader_velocity(m.position[..., li, :d], p_d[:d], v_ref[:d], gains.k_P)
+            track = leader_velocity(m.position[..., li, :d], p_d[..., None, :d], v_ref[..., None, :d], gains.k_P)
             if health is not None:
                 track = track * health.usbl_ok[..., li, None]     # no fix: keep the formation only
             compass[..., li, :] = track
@@ -724,12 +742,22 @@ class FormationController:
         saturate(tau, self._limits)
         if health is not None:
             tau *= health.axis_mask()
-        return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, rel_ok)
+        return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, rel_ok, p_d, v_ref, s_ref)
 
-
-def reference_from(trajectory: Trajectory) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:
-    """The leader's reference callable for a :class:`Trajectory` (position and velocity at t)."""
-    def reference(t: float) -> tuple[np.ndarray, np.ndarray]:
-        p, v, _ = trajectory.sample(t)
-        return p, v
-    return reference
+    def _reference(self, t: float, m: Measurements, e: np.ndarray, rel_ok: np.ndarray | None, health
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The leader's paced reference (p_d, v_d, reference time) from its own measurements: its largest
+        own |e| / rho_inf and its distance from the last reference (USBL)."""
+        d = self._dims
+        own = np.abs(e[..., self._lead_h])
+        if rel_ok is not None:
+            own = own * rel_ok[..., self._lead_h]
+        ratio = own.max(axis=-1, initial=0.0) / self.spec.funnel.steady_state_error
+        track = np.zeros(self.batch_shape)
+        if self.p_ref is not None:
+            track = _norm(m.position[..., self._li, :d][..., 0, :] - self.p_ref[..., :d])
+            if health is not None:
+                track = track * health.usbl_ok[..., self._li][..., 0]
+        p_d, v_ref, s_ref = self.pace.sample(t, ratio, track)
+        self.p_ref = p_d
+        return p_d, v_ref, s_ref

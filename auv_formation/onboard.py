@@ -64,11 +64,13 @@ class NodeConfig:
     trigger: str
     sensor_queue_depth: int
 
-    def core(self, reference: Callable[[float], tuple[np.ndarray, np.ndarray]]) -> FormationController:
-        """The law for this one vehicle (its half-edges are its measured neighbours)."""
+    def core(self) -> FormationController:
+        """The law for this one vehicle (its half-edges are its measured neighbours; the leader paces its
+        own trajectory)."""
         k = len(self.neighbours)
         return FormationController(self.spec, np.zeros(k, dtype=np.intp), np.asarray(self.d_star),
-                                   np.array([self.leader]), reference=reference, upstream=self.upstream)
+                                   np.array([self.leader]), trajectory=self.trajectory if self.leader else None,
+                                   upstream=self.upstream)
 
 
 def plain(v: Any) -> Any:
@@ -221,11 +223,12 @@ def health_note(h, neighbours: list[str], is_leader: bool) -> str:
 
 
 def status_values(cfg: NodeConfig, core: FormationController, conditioner, tau: np.ndarray, st: Status | None,
-                  t: float, counters: dict[str, int], static: bool, reference=None) -> tuple[list[tuple[str, Any]], list[str]]:
+                  t: float, counters: dict[str, int], static: bool) -> tuple[list[tuple[str, Any]], list[str]]:
     """The ``formation_status`` key-value pairs of one step, and the neighbours whose edge is outside its funnel.
 
     Per step: time, command, counters, rejections, stream ages, each edge's error and funnel, the
-    velocity errors and funnels, breach, given-up edges (the leader adds its reference); with
+    velocity errors and funnels, breach, given-up edges (the leader adds its paced reference and the
+    schedule's delay); with
     ``static`` (about once a second, and first) also the vehicle's configuration.
     """
     values = [("t", t), ("tau.x", tau[0]), ("tau.y", tau[1]), ("tau.z", tau[2]), ("tau.n", tau[3]),
@@ -255,10 +258,10 @@ def status_values(cfg: NodeConfig, core: FormationController, conditioner, tau: 
                 breaches.append(other)
         for a, axis in enumerate("uvw"[:st.v_err.shape[-1]]):
             values += [(f"v_err.{axis}", st.v_err[0, a]), (f"rho_v.{axis}", st.rho_v[0, a])]
-        if cfg.leader and reference is not None:
-            p_d, v_ref = reference
-            values += [(f"p_ref.{c}", p_d[a]) for a, c in enumerate("xyz")]
-            values += [(f"v_ref.{c}", v_ref[a]) for a, c in enumerate("xyz")]
+        if cfg.leader and st.p_ref is not None:
+            values += [(f"p_ref.{c}", float(st.p_ref[a])) for a, c in enumerate("xyz")]
+            values += [(f"v_ref.{c}", float(st.v_ref[a])) for a, c in enumerate("xyz")]
+            values += [("s_ref", float(st.s_ref)), ("schedule_delay_s", float(st.t - st.s_ref))]
     values.append(("breach", bool(breaches)))
     values += [(f"given_up.{other}", True) for k, other in enumerate(neighbours) if core.given_up[k]]
     return values, breaches

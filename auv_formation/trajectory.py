@@ -82,6 +82,11 @@ class Trajectory:
             return p[0], v[0], a[0]
         return p, v, a
 
+    def curvature(self, t: np.ndarray | float) -> np.ndarray:
+        """|curvature| of the path at the point reached at time(s) ``t`` [1/m] (0 on lines)."""
+        s, _, _ = self._arclength(np.atleast_1d(np.asarray(t, dtype=float)))
+        return np.abs(self._path(s)[2])
+
     # Arc length s(t) for speed profile: 0 before start, smooth ramp to cruise,
     # cruise, smooth ramp down to the path's total length.
     def _arclength(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -59,14 +59,13 @@ class FormationControllerNode(Node):
         self.topics = Topics(self.name)
         self.frame = body_frame(self.name)
         self.mission_start_ns = int(round(cfg.mission_start_s * 1e9))
-        self.core = cfg.core(self._reference)
+        self.core = cfg.core()
         # Own measurements only, validated, held and (optionally) filtered: the same conditioner as the batch study.
         self.conditioner = MeasurementConditioner(self.spec.measurements, 1, np.zeros(len(self.neighbours), dtype=np.intp))
         m = self.spec.measurements
         self.contacts = onboard.Contacts(self.conditioner.rejected, m.max_future_s, m.neighbour_timeout_s)
         self.gate = onboard.LockstepGate(self.mission_start_ns)
         self._counts = {"steps": 0, "thrust": 0, "status": 0}
-        self._last_ref = None
         self._last_command: WrenchStamped | None = None
         self._received: dict[str, int] = {}
         """Messages received per sensor topic."""
@@ -141,11 +140,6 @@ class FormationControllerNode(Node):
         except rclpy.exceptions.ParameterUninitializedException:
             return None
         return None if p.type_ == Parameter.Type.NOT_SET else p.value
-
-    def _reference(self, t: float):
-        p, v, _ = self.trajectory.sample(t)
-        self._last_ref = (p, v)
-        return p, v
 
     # -- measurements ------------------------------------------------------
     def _counted(self, topic: str, handler):
@@ -233,7 +227,7 @@ class FormationControllerNode(Node):
         self._counts["status"] += 1
         static = (self._counts["status"] - 1) % self._static_every == 0
         values, breaches = onboard.status_values(self.cfg, self.core, self.conditioner, tau, st, t, self._counts,
-                                                 static, self._last_ref)
+                                                 static)
         if level is None:                       # every stream fresh: the funnels are the news
             level, note = ("error" if breaches else "ok"), onboard.funnel_note(self.cfg, self.core, breaches)
         elif st is not None:

@@ -9,6 +9,7 @@ from auv_formation.control import (ControllerSpec, DepthSpec, FormationControlle
 from auv_formation.errors import ConfigError
 from auv_formation.formation import square
 from auv_formation.performance import DistanceFunnel, modulated_distance_error
+from auv_formation.trajectory import StraightLine
 
 
 def framework(seed=3, noise=0.08):
@@ -54,6 +55,9 @@ def test_law_is_independent_of_the_global_frame():
     _, _, _, rel2 = body_measurements(f, p @ R.T + [30.0, -12.0], psi + a)
     np.testing.assert_allclose(rel, rel2, atol=1e-12)
 
+STRAIGHT = StraightLine(start_time=0.0, ramp_time=0.1)
+"""The leader's trajectory in these tests: north along the 10 m depth line from t = 0."""
+
 
 def make_controller(n=5, leader=0, **spec_kw):
     f = square(1.0)
@@ -61,8 +65,7 @@ def make_controller(n=5, leader=0, **spec_kw):
     lead = np.zeros(n, dtype=bool)
     lead[leader] = True
     spec = ControllerSpec(**spec_kw)
-    ref = lambda t: (np.array([0.0, 0.0, 10.0]), np.array([0.5, 0.0, 0.0]))  # noqa: E731
-    return f, owner, other, row, FormationController(spec, owner, f.d_star()[row], lead, reference=ref)
+    return f, owner, other, row, FormationController(spec, owner, f.d_star()[row], lead, trajectory=STRAIGHT)
 
 
 def fleet_measurements(f, p, psi, nu=None):
@@ -166,9 +169,8 @@ def test_one_vehicle_controller_matches_its_row_of_the_fleet_controller():
     for i in range(5):
         sel = owner == i
         lead = np.array([i == 0])
-        ref = fleet.reference
         single = FormationController(fleet.spec, np.zeros(sel.sum(), dtype=int), f.d_star()[row][sel], lead,
-                                     reference=ref)
+                                     trajectory=STRAIGHT if i == 0 else None)
         fleet2 = make_controller(gains=Gains(k_I=1.0))[-1]
         for t in (0.0, 0.04, 0.08):
             m = fleet_measurements(f, p, psi + t, nu)

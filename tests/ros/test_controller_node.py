@@ -116,8 +116,13 @@ def controller_and_fake(ctx, ex, **kw):
 REL = {"auv0": (-0.5, 0.55, 0.0), "auv2": (0.0, 1.05, 0.02), "auv4": (-1.02, 0.0, 0.0)}
 
 
+RAW = {"measurements.filter": False, "gains.k_F": 0.0}
+"""Parameters under which the node's law sees the raw measurements (no neighbour filter, so no feedforward
+of estimated neighbour velocities): what :func:`expected_tau` recomputes."""
+
+
 def expected_tau(node, t, rel, nu, psi, depth, steps_before=0):
-    """The core law with the node's own parameters, for the same measurements."""
+    """The core law with the node's own parameters, for the same measurements (a node made with ``RAW``)."""
     core = FormationController(node.spec, np.zeros(3, dtype=int), node.core.funnel.d_star, np.array([False]))
     m = Measurements(rel=np.array([rel[o] for o in node.neighbours]), nu=np.array([nu]), depth=np.array([depth]),
                      heading=np.array([psi]), position=np.full((1, 3), math.nan))
@@ -127,7 +132,7 @@ def expected_tau(node, t, rel, nu, psi, depth, steps_before=0):
 
 def test_controller_computes_the_core_law_from_its_own_sensor_topics():
     with ros_context() as (ctx, ex, _):
-        node, fake = controller_and_fake(ctx, ex)
+        node, fake = controller_and_fake(ctx, ex, extra=RAW)
         start = node.mission_start_ns
         # Before any sensor data: a zero command and a WARN status that says what is missing.
         fake.tick(start)
@@ -319,7 +324,7 @@ def test_in_real_time_each_imu_sample_triggers_a_step_at_its_stamp_and_the_timer
 
 def test_lockstep_controller_waits_for_every_announced_message_whatever_the_order():
     with ros_context() as (ctx, ex, _):
-        node, fake = controller_and_fake(ctx, ex, lockstep=True)
+        node, fake = controller_and_fake(ctx, ex, lockstep=True, extra=RAW)
         ns = node.mission_start_ns
         # Announce a step whose messages are still to come: no command yet.
         fake.newest = {fake.tp.neighbour(o): ns for o in node.neighbours}
