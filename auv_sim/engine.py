@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from itertools import combinations
 
 import numpy as np
 
 from auv_formation.control import FormationController
 from auv_formation.estimation import MeasurementConditioner
 from auv_sim.current import OceanCurrent
-from auv_sim.metrics import RunRecord, check_spec
+from auv_sim.metrics import RunRecord, check_spec, pair_index
 from auv_sim.model import ground_velocity
 from auv_sim.plant import FleetPlant
 from auv_sim.scenario import Scenario
@@ -48,9 +47,11 @@ class Log:
     tau: np.ndarray
     """(K, n, 4) commanded body forces and torque [N, N m]."""
     p_ref: np.ndarray
-    """(K, 3) leader reference position p_d [m, NED]."""
+    """(K, 3) leader reference position p_d [m, NED], as the leader paced it."""
     v_ref: np.ndarray
     """(K, 3) its velocity [m/s, NED]."""
+    s_ref: np.ndarray
+    """(K,) its reference time [s] (the trajectory's clock; ``t - s_ref`` is the delay)."""
     current: np.ndarray
     """(K, 2) water velocity, north and east [m/s]."""
     v_d: np.ndarray
@@ -75,7 +76,7 @@ class Log:
         return RunRecord(t=self.t, position=self.eta[..., :3].copy(), velocity=vel, heading=psi.copy(),
                          tau=self.tau, edges=g.edges, d_star=sc.formation.d_star(), rho_lo=lo, rho_hi=hi,
                          p_ref=self.p_ref, v_ref=self.v_ref, leader=sc.leader, dims=sc.controller.dims,
-                         v_err=self.v_err, rho_v=self.rho_v, current=self.current)
+                         v_err=self.v_err, rho_v=self.rho_v, current=self.current, s_ref=self.s_ref)
 
 
 @dataclass
@@ -90,6 +91,8 @@ class BatchMetrics:
     min_edge_distance_m: np.ndarray
     max_edge_distance_m: np.ndarray
     min_pair_distance_m: np.ndarray
+    shape_error_after_settle_m: np.ndarray
+    """Largest |pair distance - desired| over every pair after settling [m] (the no-flip check)."""
     leader_tracking_rms_m: np.ndarray
     leader_tracking_max_after_settle_m: np.ndarray
     max_thrust_n: np.ndarray
@@ -100,12 +103,14 @@ class BatchMetrics:
     first_violation_s: np.ndarray
     """nan when there was none."""
     forces_finite: np.ndarray
+    schedule_delay_s: np.ndarray
+    """Mission time minus the leader's reference time at the last step [s]."""
     wall_time: float = 0.0
     extra: dict = field(default_factory=dict)
 
     CHECKED = ("funnel_violations", "velocity_funnel_violations", "min_pair_distance_m", "max_edge_distance_m",
                "max_abs_edge_error_after_settle_m", "leader_tracking_rms_m", "leader_tracking_max_after_settle_m",
-               "max_thrust_n", "saturated_share", "forces_finite")
+               "max_thrust_n", "saturated_share", "forces_finite", "shape_error_after_settle_m", "schedule_delay_s")
 
     def run(self, r: int) -> dict:
         """Run r's checked metrics as plain Python values."""
@@ -138,9 +143,8 @@ class Simulation:
         self.owner, self.other, self.row = g.half_edges()
         leader = np.zeros(n, dtype=bool)
         leader[sc.leader] = True
-        self._ref = None
         self.controller = FormationController(sc.controller, self.owner, sc.formation.d_star()[self.row], leader,
-                                              reference=self._reference, batch_shape=B,
+                                              trajectory=sc.trajectory, batch_shape=B,
                                               upstream=g.upstream(sc.leader))
         self.ideal = sc.sensors.ideal and not sc.controller.measurements.filter
         if not self.ideal:
@@ -155,10 +159,6 @@ class Simulation:
         """The fleet's state now (8, *B, n) (see :mod:`auv_sim.model`)."""
         return self.fleet.x
 
-    def _reference(self, t: float):
-        k = self._k
-        return self._ref[0][k], self._ref[1][k]
-
     def run(self, duration: float | None = None):
         sc = self.sc
         fleet = self.fleet
@@ -166,11 +166,9 @@ class Simulation:
         dt_c = sc.control_period
         K = int(round(T / dt_c)) + 1
         t_grid = np.arange(K) * dt_c
-        p_ref, v_ref, _ = sc.trajectory.sample(t_grid)
-        self._ref = (p_ref, v_ref)
         fleet.prepare(K - 1)
         batch = self.runs is not None
-        sink = _BatchSink(self, K, t_grid, p_ref) if batch else _LogSink(self, K, t_grid, p_ref, v_ref, fleet)
+        sink = _BatchSink(self, K, t_grid) if batch else _LogSink(self, K, t_grid, fleet)
         ctrl = self.controller
         sensors = fleet.sensors
         avoid_radius = sc.controller.avoidance.radius
@@ -178,7 +176,6 @@ class Simulation:
 
         start = time.perf_counter()
         for k in range(K):
-            self._k = k
             t = float(t_grid[k])
             if self.ideal:
                 m, _ = fleet.measure()
@@ -206,7 +203,7 @@ class Simulation:
 class _LogSink:
     """Full time series of one run."""
 
-    def __init__(self, sim: Simulation, K: int, t_grid, p_ref, v_ref, fleet: FleetPlant) -> None:
+    def __init__(self, sim: Simulation, K: int, t_grid, fleet: FleetPlant) -> None:
         sc = sim.sc
         n, H, dims = sc.n, len(sim.owner), sc.controller.dims
         self.sim = sim
@@ -216,7 +213,8 @@ class _LogSink:
         self.water = water
         self.sub = sub
         self.log = Log(t=t_grid, eta=np.empty((K, n, 4)), nu=np.empty((K, n, 4)), tau=np.empty((K, n, 4)),
-                       p_ref=p_ref, v_ref=v_ref, current=water[::2 * sub, :, 0].copy(), v_d=np.empty((K, n, dims)),
+                       p_ref=np.empty((K, 3)), v_ref=np.empty((K, 3)), s_ref=np.empty(K),
+                       current=water[::2 * sub, :, 0].copy(), v_d=np.empty((K, n, dims)),
                        v_err=np.empty((K, n, dims)), rho_v=np.empty((K, n, dims)), ctrl_e=np.empty((K, H)))
 
     def store(self, k: int, x, tau, st) -> None:
@@ -225,6 +223,9 @@ class _LogSink:
         log.tau[k] = tau
         log.v_d[k] = st.v_d
         log.ctrl_e[k] = st.e
+        log.p_ref[k] = st.p_ref
+        log.v_ref[k] = st.v_ref
+        log.s_ref[k] = st.s_ref
 
     def finish(self, wall: float) -> Log:
         log, xs = self.log, self.xs
@@ -242,17 +243,15 @@ class _LogSink:
 class _BatchSink:
     """Per-run metrics, accumulated each step."""
 
-    def __init__(self, sim: Simulation, K: int, t_grid, p_ref) -> None:
+    def __init__(self, sim: Simulation, K: int, t_grid) -> None:
         sc = sim.sc
         R = sim.runs
         self.sim = sim
         self.t_grid = t_grid
-        self.p_ref = p_ref
         self.dims = sc.controller.dims
         E = np.asarray(sc.formation.graph.edges, dtype=np.intp)
         self.E = E
-        pairs = np.array(list(combinations(range(sc.n), 2)), dtype=np.intp)
-        self.P = pairs
+        self.P, self.pair_star = sc.spec.desired_pairs() or (pair_index(sc.n), None)
         self.d_star = sc.formation.d_star()
         self.lo, self.hi = sc.controller.funnel.for_distances(self.d_star).bounds_over(t_grid)
         self.settle = sc.settle_time
@@ -265,10 +264,12 @@ class _BatchSink:
                               funnel_violations_after_settle=np.zeros(R, dtype=int),
                               max_abs_edge_error_after_settle_m=nan.copy(), min_edge_distance_m=inf.copy(),
                               max_edge_distance_m=np.zeros(R), min_pair_distance_m=inf.copy(),
+                              shape_error_after_settle_m=nan.copy(),
                               leader_tracking_rms_m=nan.copy(), leader_tracking_max_after_settle_m=nan.copy(),
                               max_thrust_n=np.zeros(R), saturated_share=np.zeros(R),
                               settling_time_s=np.zeros(R), velocity_funnel_violations=np.zeros(R, dtype=int),
-                              first_violation_s=np.full(R, np.nan), forces_finite=np.ones(R, dtype=bool))
+                              first_violation_s=np.full(R, np.nan), forces_finite=np.ones(R, dtype=bool),
+                              schedule_delay_s=nan.copy())
         self.force_limit = sc.spec.max_force * (1.0 - 1e-9)
         self.saturated = np.zeros(R)
         self.lead_sq = np.zeros(R)
@@ -288,7 +289,11 @@ class _BatchSink:
         np.minimum(m.min_edge_distance_m, dist.min(axis=1), out=m.min_edge_distance_m)
         np.maximum(m.max_edge_distance_m, dist.max(axis=1), out=m.max_edge_distance_m)
         dpp = p[:, :, self.P[:, 0]] - p[:, :, self.P[:, 1]]
-        np.minimum(m.min_pair_distance_m, np.sqrt((dpp * dpp).sum(axis=0)).min(axis=1), out=m.min_pair_distance_m)
+        pair = np.sqrt((dpp * dpp).sum(axis=0))                  # (R, P)
+        np.minimum(m.min_pair_distance_m, pair.min(axis=1), out=m.min_pair_distance_m)
+        if t >= self.settle and self.pair_star is not None:
+            np.fmax(m.shape_error_after_settle_m, np.abs(pair - self.pair_star).max(axis=1),
+                    out=m.shape_error_after_settle_m)
         big = (np.abs(e) >= self.ss).any(axis=1)
         m.settling_time_s = np.where(big, t, m.settling_time_s)
         force = np.abs(tau[..., :3])
@@ -299,12 +304,13 @@ class _BatchSink:
             m.funnel_violations_after_settle += outside
             np.fmax(m.max_abs_edge_error_after_settle_m, np.abs(e).max(axis=1),
                     out=m.max_abs_edge_error_after_settle_m)
-            lead = p[:, :, self.leader].T - self.p_ref[k, :self.dims]
+            lead = p[:, :, self.leader].T - st.p_ref[:, :self.dims]
             lead2 = (lead * lead).sum(axis=1)
             self.lead_sq += lead2
             np.maximum(self.lead_max, lead2, out=self.lead_max)
             self.lead_n += 1
         m.velocity_funnel_violations += (np.abs(st.v_err) >= st.rho_v).any(axis=(1, 2))
+        m.schedule_delay_s = t - st.s_ref
 
     def finish(self, wall: float) -> BatchMetrics:
         m = self.m

@@ -11,8 +11,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from itertools import combinations
-
 import numpy as np
 
 
@@ -52,6 +50,8 @@ class RunRecord:
     """(K, n, dims) velocity funnel widths [m/s], if known."""
     current: np.ndarray | None = None
     """(K, 2) water velocity north, east [m/s], if known."""
+    s_ref: np.ndarray | None = None
+    """(K,) the leader's reference time [s] (its paced trajectory clock), if known."""
 
     @property
     def n(self) -> int:
@@ -111,6 +111,18 @@ class Spec:
     """No commanded force beyond this per axis [N] (what the thrusters give)."""
     max_saturated_share: float = 0.05
     """At most this share of the vehicle-samples has a force axis at ``max_force`` (no chattering)."""
+    max_schedule_delay: float = 60.0
+    """At the end of the run the leader's paced reference is at most this far behind its plan [s] (the
+    forming phase, turns taken slower and waiting for the formation all count): a fleet that cannot fly the
+    mission fails here even when its leader waits for it (:mod:`auv_formation.pace`)."""
+    shape: tuple[tuple[float, ...], ...] | None = None
+    """The desired formation q (n rows, dims columns) [m]: after ``settle_time`` every *pair* of vehicles,
+    measuring each other or not, is within ``shape_tolerance`` of its desired distance, so the fleet is in
+    this shape up to a rigid motion (or the mirror image of the whole). The edges' funnels cannot see a
+    flip, a realization in which some vehicles sit on the mirror side of their neighbours; this check can.
+    None: not evaluated."""
+    shape_tolerance: float = 0.0
+    """[m]; 0 means half the closest desired pair distance (a flipped vehicle lands near another's slot)."""
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -118,7 +130,50 @@ class Spec:
     @classmethod
     def from_dict(cls, data: dict) -> "Spec":
         known = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: float(v) for k, v in data.items() if k in known})
+        out = {k: float(v) for k, v in data.items() if k in known and k != "shape"}
+        if data.get("shape") is not None:
+            out["shape"] = tuple(tuple(float(c) for c in row) for row in data["shape"])
+        return cls(**out)
+
+    def desired_pairs(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(pairs (P, 2), desired distances (P,)) of every pair of the desired shape, or None."""
+        if self.shape is None:
+            return None
+        q = np.asarray(self.shape, dtype=float)
+        P = pair_index(len(q))
+        return P, np.linalg.norm(q[P[:, 0]] - q[P[:, 1]], axis=-1)
+
+    def shape_bound(self) -> float:
+        """The tolerance of the shape check [m] (see :attr:`shape_tolerance`)."""
+        if self.shape_tolerance > 0 or self.shape is None:
+            return self.shape_tolerance
+        return 0.5 * float(self.desired_pairs()[1].min())
+
+
+def pair_index(n: int) -> np.ndarray:
+    """Every pair (i < j) of n vehicles, shape (n (n - 1) / 2, 2)."""
+    i, j = np.triu_indices(n, 1)
+    return np.stack([i, j], axis=1).astype(np.intp)
+
+
+def pair_extremes(p: np.ndarray, desired: tuple[np.ndarray, np.ndarray] | None, settled: np.ndarray,
+                  block: int = 256) -> tuple[float, list[int] | None, float]:
+    """Over every pair of vehicles and sample of positions ``p`` (K, n, d): the closest approach [m], the
+    pair that had it, and the largest |distance - desired| after settling [m] (nan if ``desired`` is None
+    or nothing settled); in blocks of samples, so 100 vehicles (4950 pairs) stay small in memory."""
+    K, n, _ = p.shape
+    P = pair_index(n) if desired is None else desired[0]
+    closest, which, worst = math.inf, None, math.nan
+    for a in range(0, K, block):
+        d = np.linalg.norm(p[a:a + block, P[:, 0]] - p[a:a + block, P[:, 1]], axis=-1)     # (b, P)
+        k = int(np.argmin(d.min(axis=0)))
+        if d[:, k].min() < closest:
+            closest, which = float(d[:, k].min()), [int(P[k, 0]), int(P[k, 1])]
+        s = settled[a:a + block]
+        if desired is not None and s.any():
+            err = float(np.abs(d[s] - desired[1]).max())
+            worst = err if math.isnan(worst) else max(worst, err)
+    return closest, which, worst
 
 
 def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) -> dict:
@@ -128,12 +183,8 @@ def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) 
     inside = (e > -rec.rho_lo) & (e < rec.rho_hi)
     settled = rec.t >= spec.settle_time
     p = rec.position[..., :rec.dims]
-    pair_min = math.inf
-    closest = None
-    for i, j in combinations(range(rec.n), 2):
-        d = float(np.linalg.norm(p[:, i] - p[:, j], axis=-1).min())
-        if d < pair_min:
-            pair_min, closest = d, [i, j]
+    desired = spec.desired_pairs() if spec.shape is not None and len(spec.shape) == rec.n else None
+    pair_min, closest, shape_err = pair_extremes(p, desired, settled)
     lead_err = np.linalg.norm(p[:, rec.leader] - rec.p_ref[:, :rec.dims], axis=-1)
     sim_time = float(rec.t[-1] - rec.t[0]) if len(rec.t) > 1 else 0.0
     forces = rec.tau[..., :3]
@@ -144,6 +195,7 @@ def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) 
         "max_edge_distance_m": float(dist.max()),
         "min_pair_distance_m": pair_min,
         "closest_pair": closest,
+        "shape_error_after_settle_m": shape_err,
         "leader_tracking_rms_m": float(np.sqrt(np.mean(lead_err[settled] ** 2))) if settled.any() else math.nan,
         "leader_tracking_max_after_settle_m": float(lead_err[settled].max()) if settled.any() else math.nan,
         "max_thrust_n": float(np.abs(forces).max()),
@@ -154,6 +206,8 @@ def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) 
         "settle_time_s": float(spec.settle_time),
         "sim_time_s": sim_time,
     }
+    if rec.s_ref is not None and len(rec.t) and np.isfinite(rec.s_ref[-1]):
+        m["schedule_delay_s"] = float(rec.t[-1] - rec.s_ref[-1])
     if rec.v_err is not None and rec.rho_v is not None:
         m["velocity_funnel_violations"] = int((np.abs(rec.v_err) >= rec.rho_v).any(axis=(1, 2)).sum())
         m["max_velocity_error_ratio"] = float((np.abs(rec.v_err) / rec.rho_v).max())
@@ -176,39 +230,76 @@ def saturated_share(forces: np.ndarray, limit: float) -> float:
     return float(np.count_nonzero((np.abs(forces) >= limit * (1.0 - 1e-9)).any(axis=-1)) / (forces.size // 3))
 
 
+@dataclass(frozen=True)
+class Check:
+    """One claim of the specification: metric ``key`` compared with a bound (``op``: "<", "<=", ">", "==")."""
+
+    name: str
+    key: str
+    op: str
+    bound: float | bool
+    column: str = ""
+    """Its short name in a table (the suite's columns)."""
+
+    def holds(self, value) -> bool | None:
+        """True, False, or None when the value is missing or not a number (not evaluated)."""
+        if value is None or (isinstance(value, float) and not math.isfinite(value)):
+            return None
+        return {"<": value < self.bound, "<=": value <= self.bound, ">": value > self.bound,
+                "==": value == self.bound}[self.op]
+
+    def miss(self, value) -> str:
+        """How a failed check missed: the value, the bound and by how much."""
+        if isinstance(self.bound, bool) or self.op == "==":
+            return f"{self.key} = {value!r} (needs {self.bound!r})"
+        return f"{self.key} = {value:.4g}, needs {self.op} {self.bound:.4g} (missed by {abs(value - self.bound):.3g})"
+
+
+def checks_of(spec: Spec) -> tuple[Check, ...]:
+    """The specification as checks: Theorem 1 of the paper (funnels, collision-free, connected, steady
+    state, leader tracking), what a real vehicle needs (bounded, unsaturated, finite inputs) and no flip."""
+    ss = f"after {spec.settle_time:g} s"
+    out = [
+        Check("distance funnels: every edge inside its funnel at every sample", "funnel_violations", "==", 0, "dist"),
+        Check("velocity funnels: every vehicle and axis inside its funnel", "velocity_funnel_violations", "==", 0, "vel"),
+        Check(f"collision-free: every pair farther than {spec.safety_distance:g} m", "min_pair_distance_m", ">",
+              spec.safety_distance, "coll"),
+        Check(f"connected: every edge shorter than {spec.sensing_range:g} m", "max_edge_distance_m", "<",
+              spec.sensing_range, "conn"),
+        Check(f"steady state: max |e| {ss} below {spec.steady_state_error:g} m", "max_abs_edge_error_after_settle_m",
+              "<", spec.steady_state_error, "ss"),
+        Check(f"leader tracking {ss}: rms below {spec.leader_tracking_rms:g} m", "leader_tracking_rms_m", "<",
+              spec.leader_tracking_rms, "lead"),
+        Check(f"leader tracking {ss}: max below {spec.leader_tracking_max:g} m", "leader_tracking_max_after_settle_m",
+              "<", spec.leader_tracking_max, "lmax"),
+        Check(f"bounded inputs: peak force at most {spec.max_force:g} N", "max_thrust_n", "<=",
+              spec.max_force * (1.0 + 1e-9), "peak"),
+        Check(f"bounded inputs: at most {100 * spec.max_saturated_share:g} % of samples saturated", "saturated_share",
+              "<=", spec.max_saturated_share + 1e-12, "sat"),
+        Check("forces finite", "forces_finite", "==", True, "fin"),
+        Check(f"schedule: the reference at most {spec.max_schedule_delay:g} s behind its plan at the end",
+              "schedule_delay_s", "<=", spec.max_schedule_delay, "sched"),
+        Check(f"no flips: {ss} every pair within {spec.shape_bound():.3g} m of the desired shape",
+              "shape_error_after_settle_m", "<", spec.shape_bound(), "shape"),
+    ]
+    return tuple(out)
+
+
 def check_spec(m: dict, spec: Spec) -> dict:
-    """Each claim of the specification: True (holds), False (fails) or None (not evaluated: a run shorter
-    than the settle time, a quantity that was not recorded, or a value that is not a number). The run
-    passes only when every check is True: NaN never reads as a pass."""
-    def below(key: str, bound: float):
-        v = m.get(key)
-        return None if v is None or not math.isfinite(v) else v < bound
-
-    def zero(key: str):
-        v = m.get(key)
-        return None if v is None else v == 0
-
-    rms, worst = below("leader_tracking_rms_m", spec.leader_tracking_rms), below("leader_tracking_max_after_settle_m",
-                                                                                  spec.leader_tracking_max)
-    share = below("saturated_share", spec.max_saturated_share + 1e-12)
-    peak = m.get("max_thrust_n")
-    checks = {
-        "distance funnels: every edge inside its funnel at every sample": zero("funnel_violations"),
-        "velocity funnels: every vehicle and axis inside its funnel": zero("velocity_funnel_violations"),
-        f"collision-free: every pair farther than {spec.safety_distance:g} m": (
-            None if m.get("min_pair_distance_m") is None else m["min_pair_distance_m"] > spec.safety_distance),
-        f"connected: every edge shorter than {spec.sensing_range:g} m": below("max_edge_distance_m", spec.sensing_range),
-        f"steady state: max |e| after {spec.settle_time:g} s below {spec.steady_state_error:g} m":
-            below("max_abs_edge_error_after_settle_m", spec.steady_state_error),
-        f"leader tracking after {spec.settle_time:g} s: rms below {spec.leader_tracking_rms:g} m, "
-        f"max below {spec.leader_tracking_max:g} m": None if rms is None or worst is None else rms and worst,
-        f"bounded inputs: peak force at most {spec.max_force:g} N, at most {100 * spec.max_saturated_share:g} % of "
-        f"samples saturated": (None if share is None or peak is None or not math.isfinite(peak)
-                               else peak <= spec.max_force * (1.0 + 1e-9) and share),
-        "forces finite": m.get("forces_finite"),
-    }
+    """Each claim of the specification (:func:`checks_of`): True (holds), False (fails) or None (not
+    evaluated: a run shorter than the settle time, a quantity that was not recorded, a value that is not a
+    number, no desired shape to compare with). The run passes only when every check is True: NaN never
+    reads as a pass. ``missed`` says by how much each failed check missed."""
+    checks, missed = {}, {}
+    for c in checks_of(spec):
+        value = m.get(c.key) if c.key != "shape_error_after_settle_m" or spec.shape is not None else None
+        ok = c.holds(value)
+        checks[c.name] = ok
+        if ok is False:
+            missed[c.name] = c.miss(value)
     not_evaluated = [name for name, ok in checks.items() if ok is None]
-    return {"passed": all(ok is True for ok in checks.values()), "checks": checks, "not_evaluated": not_evaluated}
+    return {"passed": all(ok is True for ok in checks.values()), "checks": checks, "not_evaluated": not_evaluated,
+            "missed": missed}
 
 
 def summary(m: dict) -> str:
@@ -220,12 +311,15 @@ def summary(m: dict) -> str:
         + ("  (run shorter than the settle time)" if math.isnan(m["max_abs_edge_error_after_settle_m"]) else ""),
         f"edge distance range          {m['min_edge_distance_m']:.3f} .. {m['max_edge_distance_m']:.3f} m",
         f"min pair distance            {m['min_pair_distance_m']:.3f} m (vehicles {m['closest_pair']})",
+        f"shape error after {m['settle_time_s']:g} s      {m.get('shape_error_after_settle_m', math.nan):.3f} m (every pair)",
         f"leader tracking rms / max    {m['leader_tracking_rms_m']:.3f} / {m['leader_tracking_max_after_settle_m']:.3f} m",
         f"max thrust / torque          {m['max_thrust_n']:.1f} N / {m['max_torque_nm']:.2f} N m, "
         f"{100 * m['saturated_share']:.1f} % of samples saturated",
     ]
     if "velocity_funnel_violations" in m:
         lines.append(f"velocity funnel violations   {m['velocity_funnel_violations']}")
+    if "schedule_delay_s" in m:
+        lines.append(f"schedule delay at the end    {m['schedule_delay_s']:.1f} s")
     if "realtime_factor" in m:
         lines.append(f"sim / wall time              {m['sim_time_s']:.1f} s / {m['wall_time_s']:.2f} s "
                      f"= {m['realtime_factor']:.{0 if m['realtime_factor'] >= 10 else 2}f}x real time")

@@ -119,12 +119,13 @@ class RecordBuilder:
         lead = aligned[leader[0]]
         p_ref = np.array([[_f(st or first[leader[0]], f"p_ref.{c}", math.nan) for c in "xyz"] for st in lead])
         v_ref = np.array([[_f(st or first[leader[0]], f"v_ref.{c}", math.nan) for c in "xyz"] for st in lead])
+        s_ref = np.array([_f(st or first[leader[0]], "s_ref", math.nan) for st in lead])
         t = (np.array(stamps, dtype=np.int64) - stamps[0]) * 1e-9    # mission time: the first sample is t = 0
         spec = {k: float(first[leader[0]][k]) for k in ("safety_distance_m", "sensing_range_m", "steady_state_error_m")
                 if k in first[leader[0]]}
         rec = RunRecord(t=t, position=position, velocity=velocity, heading=heading, tau=tau, edges=tuple(edges),
                         d_star=np.array(d_star), rho_lo=rho_lo, rho_hi=rho_hi, p_ref=p_ref, v_ref=v_ref,
-                        leader=idx[leader[0]], dims=dims, v_err=v_err, rho_v=rho_v)
+                        leader=idx[leader[0]], dims=dims, v_err=v_err, rho_v=rho_v, s_ref=s_ref)
         rec.spec = spec  # type: ignore[attr-defined]
         return rec
 

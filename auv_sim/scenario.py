@@ -17,7 +17,7 @@ from auv_formation import streams
 from auv_formation.config import Section, load_yaml
 from auv_formation.control import ControllerSpec
 from auv_formation.errors import ConfigError, GraphError
-from auv_formation.formation import Formation, explicit, lattice, ring, square
+from auv_formation.formation import GRAPHS, Formation, explicit, lattice, ring, square
 from auv_formation.params import controller_from_section, trajectory_from_section
 from auv_formation.performance import check_funnel_spec
 from auv_formation.trajectory import Trajectory
@@ -131,7 +131,8 @@ class Scenario:
         return int(round(self.physics_rate / self.controller.rate_hz))
 
     def initial_state(self, rng: np.random.Generator | None = None) -> np.ndarray:
-        """Start state (8, n): followers jittered around their slots, everyone at rest."""
+        """Start state (8, n): followers jittered around their slots (in depth too, for a 3D formation: the
+        leader at ``initial.depth_m``, the others at their slots' depth offsets), everyone at rest."""
         rng = np.random.default_rng(self.seed) if rng is None else rng
         n, ini = self.n, self.initial
         x = np.zeros((8, n))
@@ -147,16 +148,18 @@ class Scenario:
             x[0] = slots[:, 0] + r * np.cos(a)
             x[1] = slots[:, 1] + r * np.sin(a)
             x[2] = ini.depth + rng.uniform(-ini.depth_jitter, ini.depth_jitter, n)
+            if q.shape[1] == 3:             # a 3D formation: its slots' depths below (or above) the leader's
+                x[2] += q[:, 2] - q[self.leader, 2]
         x[3] = ini.heading + rng.uniform(-ini.heading_jitter, ini.heading_jitter, n)
         return x
 
     def check_initial(self, x0: np.ndarray) -> None:
         """Raise unless the start framework is rigid and every edge is inside its initial funnel."""
-        from auv_formation.graph import require_minimally_rigid
+        from auv_formation.graph import require_rigid
 
         d = self.controller.dims
         p = x0[0:d].T
-        require_minimally_rigid(self.formation.graph, d, p, what="initial configuration")
+        require_rigid(self.formation.graph, d, p, what="initial configuration")
         dist = self.formation.graph.distances(p)
         f = self.controller.funnel
         for k, (i, j) in enumerate(self.formation.graph.edges):
@@ -212,7 +215,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     sensors = sensors_from_section(top.section("sensors"))
     thrusters = thrusters_from_section(top.section("thrusters"))
     faults = faults_from_list(top.raw("faults", []), formation.n)
-    spec = spec_from_section(top.section("spec"), controller, thrusters, settle)
+    spec = spec_from_section(top.section("spec"), controller, thrusters, settle, formation.q[:, :controller.dims])
     top.close()
     check_funnel_spec(formation.d_star(), controller.funnel.safety_distance, controller.funnel.sensing_range,
                       controller.funnel.steady_state_error, controller.funnel.decay_rate, where="controller.funnel")
@@ -226,6 +229,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
             f"trajectory.speed_mps = {trajectory.speed:g} exceeds controller.limits.max_speed_mps = "
             f"{controller.limits.max_speed:g}: the leader could never fly it (an LBV150 cruises near 0.5 m/s); "
             f"lower the speed or raise the limit")
+    check_feasible(trajectory.speed, current.max_speed, plant, min(thrusters.max_force[:2]))
     if controller.dims == 2 and abs(trajectory.depth - controller.depth.target) > 1e-9:
         raise ConfigError(
             f"trajectory.depth_m = {trajectory.depth:g} differs from controller.depth.target_m = "
@@ -239,9 +243,30 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     return sc
 
 
-def spec_from_section(s: Section, controller: ControllerSpec, thrusters: "Thrusters", settle: float) -> Spec:
-    """What a run must meet: the funnels of ``controller.funnel``, the thrusters' force, the settle time,
-    and the ``spec:`` section (leader tracking, share of saturated samples)."""
+def water_speed_at(force: float, plant) -> float:
+    """Steady surge speed through the water [m/s] that ``force`` [N] holds against the plant's linear and
+    quadratic damping: -X_u u - X_|u|u u^2 = force (an LBV150 at 30 N: 1.08 m/s)."""
+    a, b = -plant.X_uu, -plant.X_u
+    return (-b + math.sqrt(b * b + 4.0 * a * force)) / (2.0 * a) if a > 0 else force / b
+
+
+def check_feasible(speed: float, current: float, plant, force: float) -> None:
+    """Refuse a mission the vehicles cannot fly: the leader's cruise speed against the strongest current
+    must stay within what the thrusters hold through the water (with margin left for the formation)."""
+    top = water_speed_at(force, plant)
+    if speed + current > top:
+        raise ConfigError(
+            f"trajectory.speed_mps = {speed:g} with current.max_speed_mps = {current:g}: into the current a vehicle "
+            f"must make {speed + current:.3g} m/s through the water, more than the {top:.3g} m/s that "
+            f"{force:g} N of thrust holds against its drag; lower the speed (at most {max(top - current, 0):.2f} m/s "
+            f"in this current)")
+
+
+def spec_from_section(s: Section, controller: ControllerSpec, thrusters: "Thrusters", settle: float,
+                      shape: np.ndarray) -> Spec:
+    """What a run must meet: the funnels of ``controller.funnel``, the thrusters' force, the settle time, the
+    desired ``shape`` (n, dims), and the ``spec:`` section (leader tracking, share of saturated samples,
+    the shape tolerance, the schedule's delay)."""
     d = Spec()
     f = controller.funnel
     spec = Spec(safety_distance=f.safety_distance, sensing_range=f.sensing_range, steady_state_error=f.steady_state_error,
@@ -249,7 +274,10 @@ def spec_from_section(s: Section, controller: ControllerSpec, thrusters: "Thrust
                 leader_tracking_rms=s.number("leader_tracking_rms_m", d.leader_tracking_rms, low=0, low_open=True, unit="m"),
                 leader_tracking_max=s.number("leader_tracking_max_m", d.leader_tracking_max, low=0, low_open=True, unit="m"),
                 max_force=max(thrusters.max_force),
-                max_saturated_share=s.number("saturated_share_max", d.max_saturated_share, low=0, high=1))
+                max_saturated_share=s.number("saturated_share_max", d.max_saturated_share, low=0, high=1),
+                max_schedule_delay=s.number("schedule_delay_max_s", d.max_schedule_delay, low=0, unit="s"),
+                shape=tuple(tuple(float(c) for c in row) for row in shape),
+                shape_tolerance=s.number("shape_tolerance_m", 0.0, low=0, unit="m"))
     s.close()
     return spec
 
@@ -269,14 +297,16 @@ def formation_from_section(s: Section, dims: int) -> Formation:
             if not isinstance(e, (list, tuple)) or len(e) != 2:
                 raise ConfigError(f"{s.field('edges')}[{k}]: an edge is a pair [i, j], got {e!r}")
     edges = tuple(tuple(e) for e in edges_raw) if edges_raw is not None else None
+    graph = "minimal"
     try:
         if kind in ("lattice", "ring"):
             spacing = f.number("spacing_m", 1.5, low=0, low_open=True, unit="m")
+            graph = f.string("graph", "braced", choices=GRAPHS)
             if edges is not None:
                 raise ConfigError(f"{s.field('edges')}: a {kind} formation generates its own edges; remove fleet.edges")
             if leader != 0:
                 raise ConfigError(f"{s.field('leader')} = {leader}: a {kind} formation is led by vehicle 0")
-            form = lattice(n, spacing, dim=dims) if kind == "lattice" else ring(n, spacing)
+            form = lattice(n, spacing, dim=dims, graph=graph) if kind == "lattice" else ring(n, spacing, graph)
             if kind == "ring" and dims == 3:
                 form = Formation(np.hstack([form.q, np.zeros((n, 1))]), form.graph, 0)
         elif kind == "square":
@@ -306,7 +336,9 @@ def formation_from_section(s: Section, dims: int) -> Formation:
     if form.graph.n != n:
         raise ConfigError(f"{s.field('vehicles')} = {n} but the formation has {form.graph.n} vehicles")
     form = Formation(form.q, form.graph, leader)
-    return form.check(what="fleet.edges on the desired formation")
+    # Your own edges (square, explicit) must be minimally rigid, as the paper assumes; a generator's
+    # braced graph is rigid with redundant edges (see auv_formation.formation).
+    return form.check(what="fleet.edges on the desired formation", minimal=graph == "minimal")
 
 
 def current_from_section(s: Section) -> CurrentSpec:

@@ -16,7 +16,8 @@ from auv_sim.ros.params import ros_parameters
 from auv_sim.scenario import load_scenario
 
 CONFIGS = sorted(p for p in (Path(__file__).resolve().parents[2] / "config").glob("*.yaml")
-                 if not p.name.endswith(".params.yaml"))
+                 if not p.name.endswith(".params.yaml") and p.name != "suite.yaml")
+"""The scenario files (not parameter files, not the mission suite)."""
 
 
 def node_getter(params: dict, vehicle: str):

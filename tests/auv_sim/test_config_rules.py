@@ -48,6 +48,14 @@ RULES = {
         {"initial": {"positions_m": [[0, 0, 10], [0.1, 0.1, 10], [0.5, -0.5, 10], [-0.5, -0.5, 10], [-0.5, 0.5, 10]]}},
         r"initial configuration: edge \(0, 1\) starts 0\.141 m apart, outside its initial funnel \(0\.4 m, 4\.0 m\).*initial\.positions_m"),
     "physics rate not a multiple of the control rate": ({"physics_rate_hz": 30}, r"physics_rate_hz.*whole multiple"),
+    "mission faster than the thrusters hold into the current": (
+        {"trajectory": {"speed_mps": 0.9}},
+        r"trajectory\.speed_mps = 0\.9 with current\.max_speed_mps = 0\.3: .*1\.2 m/s through the water, more than the "
+        r"1\.08 m/s that 30 N .*lower the speed \(at most 0\.78 m/s in this current\)"),
+    "unknown formation graph": ({"fleet": {"vehicles": 10, "formation": {"kind": "lattice", "graph": "global"}, "edges": None}},
+                                r"fleet\.formation\.graph: 'global' is not one of 'braced', 'minimal'"),
+    "pace stops before it slows": ({"controller": {"pace": {"edge_slow": 0.5, "edge_stop": 0.3}}},
+                                   r"controller\.pace\.edge_stop = 0\.3: must exceed pace\.edge_slow = 0\.5"),
 }
 
 

@@ -71,8 +71,10 @@ def test_bad_arguments_exit_2(tmp_path, capsys):
 
 def test_any_run_of_a_noisy_batch_flies_the_same_alone():
     # Run k of --seed S is --runs 1 --seed S+1000k: same start, current, plant and sensor noise (to float
-    # rounding: batched matrix products may round differently, by ~1e-6 m after 12 s).
-    sc = load_scenario(None, {"duration_s": 12, "sensors": {"relative": {"noise_m": 0.01, "dropout": 0.05},
+    # rounding: batched matrix products may round differently, by ~1e-6 m after 12 s). The k_F feedforward
+    # of filtered neighbour velocities amplifies that rounding to ~1e-3 (measured), so the streams are
+    # compared without it.
+    sc = load_scenario(None, {"duration_s": 12, "settle_time_s": 6, "controller": {"gains": {"k_F": 0.0}}, "sensors": {"relative": {"noise_m": 0.01, "dropout": 0.05},
                                                             "dvl": {"noise_mps": 0.005, "rate_hz": 20}}})
     _, batch = montecarlo.run_montecarlo(sc, runs=3, seed=11, perturbation=0.3)
     _, alone = montecarlo.run_montecarlo(sc, runs=1, seed=11 + 2000, perturbation=0.3)

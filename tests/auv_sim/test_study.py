@@ -43,12 +43,25 @@ def test_metrics_are_computed_against_ground_truth(default_study):
 
 
 def test_a_broken_controller_is_caught_by_the_metrics():
-    """The metrics can fail: a weak distance gain leaves the formation outside its funnels."""
-    sc = load_scenario(None, {"duration_s": 60, "controller": {"gains": {"k_E": 0.0005, "k_I": 0.0}}})
+    """The metrics can fail: a weak distance gain on the paper's clock-driven leader leaves the formation
+    outside its funnels."""
+    sc = load_scenario(None, {"duration_s": 60, "controller": {"gains": {"k_E": 0.0005, "k_I": 0.0, "k_F": 0.0},
+                                                               "pace": {"enabled": False}}})
     m, _ = run_study(sc)
     assert m["funnel_violations"] > 0
     assert not m["spec"]["passed"]
     assert m["breaches"] and m["first_violation_s"] is not None
+
+
+def test_a_broken_controller_whose_leader_waits_for_it_fails_on_the_schedule():
+    """With the pace on, the leader waits for a formation that never forms: the funnels hold (the fleet
+    stays put), and the schedule check is what fails."""
+    sc = load_scenario(None, {"duration_s": 100, "controller": {"gains": {"k_E": 0.0005, "k_I": 0.0, "k_F": 0.0}}})
+    m, _ = run_study(sc)
+    assert m["schedule_delay_s"] > 60
+    name = next(k for k in m["spec"]["checks"] if k.startswith("schedule"))
+    assert m["spec"]["checks"][name] is False and not m["spec"]["passed"]
+    assert "schedule_delay_s" in m["spec"]["missed"][name]
 
 
 def test_runs_are_deterministic():
@@ -132,15 +145,17 @@ def test_noisy_late_and_lossy_sensors_still_meet_the_specification(noisy_study):
     assert m["spec"]["passed"]
 
 
-def test_without_the_accelerometer_a_slow_late_dvl_costs_most_of_the_margin(noisy_study):
+def test_without_the_accelerometer_a_slow_late_dvl_breaks_the_velocity_funnels_and_saturates(noisy_study):
     # The same run with the DVL merely held between its (late, 20 Hz) samples: the velocity loop sees a
-    # 20-70 ms old velocity and the steady-state error nearly triples, to the edge of the 0.1 m band (its
-    # Monte Carlo passes 91 of 200 runs instead of 200; README). This is what dvl_imu fixes.
+    # 20-70 ms old velocity, fights it, and leaves its funnel (measured: 8 samples, 5.6 % of samples
+    # saturated against 0 and 1.7 % with the accelerometer). This is what dvl_imu fixes.
     sc = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml",
                        {"controller": {"measurements": {"dvl_imu": False}}})
     m, _ = run_study(sc)
-    with_imu = noisy_study[0]["max_abs_edge_error_after_settle_m"]
-    assert m["max_abs_edge_error_after_settle_m"] > 2.0 * with_imu
+    with_imu = noisy_study[0]
+    assert m["velocity_funnel_violations"] > with_imu["velocity_funnel_violations"]
+    assert m["saturated_share"] > 2.0 * with_imu["saturated_share"]
+    assert not m["spec"]["passed"]
 
 
 def test_a_stopped_leader_does_not_make_the_fleet_collide():

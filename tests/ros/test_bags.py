@@ -30,11 +30,12 @@ SAMPLE = REPO / "bags" / "seabed_scan_sample"
 
 @pytest.fixture(scope="module")
 def recorded_run(tmp_path_factory):
-    """A short lockstep bringup recording every topic."""
+    """A short lockstep bringup recording every topic. It ends before the settle time, so the steady-state
+    checks cannot be evaluated and the run does not pass (exit 1), whatever the rest shows."""
     d = tmp_path_factory.mktemp("rec")
     p = bringup("--out", str(d / "run"), "--bag", str(d / "bag"), "--duration", "12")
     out, err = p.communicate(timeout=300)
-    assert p.returncode == 0, err + out
+    assert p.returncode == 1 and "specification: NOT EVALUATED" in out, err + out
     return d / "bag", json.loads((d / "run" / "metrics.json").read_text())
 
 
@@ -99,6 +100,7 @@ def test_report_on_a_bag_gives_the_metrics_of_the_run_that_wrote_it(recorded_run
     for key in ("funnel_violations", "min_edge_distance_m", "max_edge_distance_m", "min_pair_distance_m",
                 "max_thrust_n", "max_torque_nm", "samples", "velocity_funnel_violations", "breach_count"):
         assert m[key] == pytest.approx(run[key], rel=1e-12, abs=1e-12), key
+    assert not m["spec"]["passed"] and m["spec"]["not_evaluated"]     # shorter than the settle time: no pass
 
 
 def test_report_cli_on_the_sample_bag_matches_its_recorded_run(tmp_path):

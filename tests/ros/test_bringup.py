@@ -72,7 +72,7 @@ def test_default_bringup_meets_the_specification_and_agrees_with_the_study(tmp_p
     assert m["min_pair_distance_m"] > 0.4
     assert m["processes"] == 6 and m["mode"] == "lockstep"
     assert m["realtime_factor"] > 1.0, "lockstep must fly the mission faster than real time"
-    assert m["samples"] == 150 * 25 + 1
+    assert m["samples"] == round(load_scenario().duration * 25) + 1
     # One plant, one controller, the same seed: the ROS run reproduces the in-process study.
     ms, _ = run_study(load_scenario())
     for key in ("max_abs_edge_error_after_settle_m", "min_pair_distance_m", "min_edge_distance_m",
