@@ -45,7 +45,7 @@ from auv_formation.trajectory import Trajectory
 # --------------------------------------------------------------------------- parameters
 @dataclass(frozen=True)
 class Gains:
-    """Control gains of eqs. 10 and 15 (see README, "Gains", for why they differ from the paper's)."""
+    """Control gains of eqs. 10 and 15 (see docs/control.md, "One gain rule", for why they differ from the paper's)."""
 
     k_E: float = option(0.005, "k_E", low=0, low_open=True)
     """Distance-law gain [m^2/s] (paper: 1, continuous time)."""
@@ -663,7 +663,7 @@ class FormationController:
         # into its body frame at once: the followers' learned drift velocity and the leader's tracking.
         compass = None
         if gains.k_I > 0.0:
-            # Followers learn the formation's drift velocity (the leader has p_d_dot); see README, "Gains".
+            # Followers learn the formation's drift velocity (the leader has p_d_dot); see docs/control.md.
             # Kept in compass axes so it does not turn with the vehicle when it yaws; frozen while the
             # last command saturated (anti-windup) or the velocity is not measured.
             integ = rotate(v_d, heading)

@@ -13,7 +13,7 @@ and starts, nominal plant) with:
 
 The whole specification is checked against ground truth (:meth:`BatchMetrics.passed`, the checks of
 :func:`auv_sim.metrics.check_spec`). Prints a Markdown table
-(the one in the README, "Robustness") and writes ``envelope.json`` and ``envelope.csv``.
+(the one in docs/robustness.md) and writes ``envelope.json`` and ``envelope.csv``.
 """
 
 from __future__ import annotations

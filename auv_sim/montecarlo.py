@@ -16,7 +16,7 @@ Every run draws, from its own seed:
   independent factor in [1 - P, 1 + P] (default P = 0.3). The controller is
   model-free and keeps the nominal gains;
 * the config's sensor model (ideal by default; ``--set sensors.relative.noise=0.01``
-  and the like add noise, see README, "Robustness").
+  and the like add noise, see docs/robustness.md).
 
 All runs advance as one array (``Simulation(runs=N)``). Writes into ``--out``
 (default ``out/montecarlo``): ``runs.csv`` (one row per run), ``summary.json``

@@ -1,7 +1,7 @@
 # The seabed scan with realistic sensors (the robustness issue's condition): white noise of 1 cm on
 # relative positions and the USBL, 0.5 cm/s on the DVL, DVL and USBL at 20 Hz, 5 % dropout and 20 ms
-# latency on every stream; and the controller settings that hold the specification there (README,
-# "Robustness"). Everything else is config/seabed_scan.yaml:
+# latency on every stream, with the same gains as every other mission and a 50 Hz control rate
+# (docs/robustness.md). Everything else is config/seabed_scan.yaml:
 #
 # The seed paper's simulation study (section 5): five Seabotix LBV150 vehicles
 # scan the seabed along a compass-box search, holding a 1 m square with the
@@ -27,7 +27,7 @@ initial:                 # start near the formation, at rest
 
 controller:
   dims: 2                # formation in the horizontal plane, depth by PID
-  rate_hz: 50            # relative positions every step; 25 Hz is not enough at this noise (README)
+  rate_hz: 50            # relative positions every step
   funnel:                # the paper's performance specification
     safety_distance_m: 0.4
     sensing_range_m: 4.0
@@ -35,7 +35,7 @@ controller:
     decay_rate_per_s: 0.2
     give_up_after_s: 3.0     # an edge measured outside its funnel this long leaves the law (a dead neighbour)
     recovery_speed_mps: 0.1  # ...but still pulls towards d* at up to this speed; rejoins within half its funnel
-  gains: {k_E: 0.005, k_P: 1.0, k_V: 14.0, k_I: 2.0, k_F: 1.0}   # the same for every mission: README, "Gains"
+  gains: {k_E: 0.005, k_P: 1.0, k_V: 14.0, k_I: 2.0, k_F: 1.0}   # the same for every mission: docs/control.md
   measurements: {filter: true}   # neighbour velocities (for k_F) and latency compensation; DVL propagated by the IMU
   velocity_funnel: {rho_inf_mps: [0.4, 0.4, 0.4], decay_rate_per_s: 0.5, initial_margin: 2.0, initial_min_mps: 0.6}
   yaw: {k_psi: 1.0, k_r: 0.6, blend_speed_mps: 0.1}
