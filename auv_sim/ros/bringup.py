@@ -24,6 +24,7 @@ import argparse
 import fcntl
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -504,6 +505,14 @@ def _check(fleet: Fleet, allow_exit: set[str] = frozenset()) -> None:
         raise BringupError(f"{name} exited with code {code} before the mission ended:\n{fleet.log_tail(name)}")
 
 
+def attach_command(domain: int, discovery: str) -> str:
+    """How to list the mission's topics: ``ros2 topic list`` where ros2cli is installed, else this project's
+    ``python -m auv_sim.topic list`` (ros2cli is not on PyPI)."""
+    if shutil.which("ros2"):
+        return f"ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE={discovery.upper()} ros2 topic list"
+    return f"python -m auv_sim.topic list --domain-id {domain} --discovery {discovery}"
+
+
 def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.bringup", description=__doc__.split("\n")[0])
     parser.add_argument("--config", help="scenario YAML (default: config/seabed_scan.yaml)")
@@ -555,8 +564,7 @@ def main(args: list[str] | None = None) -> int:
             raise ConfigError(f"--bag {ns.bag}: exists already; bags are never overwritten, pick another name")
         lock = acquire_domain(ns.domain_id)
         try:
-            print(f"ROS_DOMAIN_ID={lock.domain} (attach with: ROS_DOMAIN_ID={lock.domain} "
-                  f"ROS_AUTOMATIC_DISCOVERY_RANGE={ns.discovery.upper()} ros2 topic list)", flush=True)
+            print(f"ROS_DOMAIN_ID={lock.domain} (attach with: {attach_command(lock.domain, ns.discovery)})", flush=True)
             bag_path = None
             if not ns.no_bag:
                 # The domain id makes the name unique among bringups started in the same second.
