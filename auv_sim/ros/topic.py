@@ -5,7 +5,7 @@
     python -m auv_sim.topic echo TOPIC [--once] [--count N] [--field a.b]
     python -m auv_sim.topic hz TOPIC [--window N] [--duration S]
 
-    common options: [--domain-id N] [--discovery localhost|subnet] [--wait S]
+    common options: [--domain-id N] [--discovery localhost|subnet|off] [--wait S]
 
 Works on any running ROS 2 system, not only this project's. Discovery takes a moment: each command first
 waits ``--wait`` seconds (default 2) for the graph. ``echo`` subscribes with the QoS the publishers offer
@@ -24,7 +24,8 @@ import time
 from auv_formation.errors import ConfigError
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, run_main
 
-DISCOVERY = ("localhost", "subnet")
+DISCOVERY = ("localhost", "subnet", "off")
+"""ROS_AUTOMATIC_DISCOVERY_RANGE values (off: no discovery, this process alone)."""
 
 
 def message_to_dict(msg):
@@ -161,7 +162,7 @@ def main(args: list[str] | None = None) -> int:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--domain-id", type=int, help="ROS domain (default: $ROS_DOMAIN_ID, else 0)")
     common.add_argument("--discovery", default=os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "localhost").lower(),
-                        help="discovery range: localhost (default) or subnet")
+                        help="discovery range: localhost (default), subnet, or off (no discovery)")
     common.add_argument("--wait", type=float, default=2.0, help="seconds to wait for discovery (default 2)")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("list", parents=[common], help="the topics of the running system")

@@ -70,13 +70,13 @@ def test_list_info_echo_and_hz_show_what_the_publisher_publishes(talker):
     assert rate == pytest.approx(20.0, rel=0.05)
 
 
-def test_an_empty_domain_or_an_unknown_topic_gets_one_line(talker):
-    lock = acquire_domain()
-    try:
-        r = topic(lock.domain, "list")
-    finally:
-        lock.release()
-    assert r.returncode == 1 and r.stderr.strip().startswith(f"no ROS 2 topics found on domain {lock.domain}")
+def test_an_empty_graph_or_an_unknown_topic_gets_one_line(talker):
+    # Without discovery the tool sees nobody, whatever else runs on this machine (a freshly locked
+    # domain can still hold a previous test's processes that are shutting down).
+    r = topic(talker, "list", "--discovery", "off")
+    assert r.returncode == 1 and r.stderr.strip().splitlines() == [
+        f"no ROS 2 topics found on domain {talker} (discovery off) within 5 s; is a system running there? "
+        f"give its domain with --domain-id (a bringup prints it first)"]
     r = topic(talker, "echo", "/nope", "--once")
     assert r.returncode == 2 and r.stderr.strip().splitlines() == [
         f"error: topic /nope: not found on domain {talker} (discovery localhost); "
