@@ -55,15 +55,15 @@ def offered_qos(node: Node, topic: str) -> list:
 RECORD_QUEUE = 10_000
 
 
-def subscription_qos(node: Node, topic: str) -> QoSProfile:
+def subscription_qos(node: Node, topic: str, depth: int = RECORD_QUEUE) -> QoSProfile:
     """Reliable / transient-local only when every publisher offers it (else nothing would match); a
-    queue of :data:`RECORD_QUEUE` messages whatever the publishers keep."""
+    queue of ``depth`` messages (default :data:`RECORD_QUEUE`) whatever the publishers keep."""
     infos = node.get_publishers_info_by_topic(topic)
     reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
     latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
     if not infos:
         reliable = True
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_QUEUE,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 

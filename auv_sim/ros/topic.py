@@ -131,21 +131,15 @@ class TopicTool:
         return found[topic]
 
     def subscribe(self, topic: str, callback):
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        from auv_sim.ros.record import _message_class
+        """Subscribe with the QoS the publishers offer (the recorder's rule, a queue of 100)."""
+        from auv_sim.ros.record import _message_class, subscription_qos
 
         msgtype = self.require(topic)[0]
         cls = _message_class(msgtype)
         if cls is None:
             raise ConfigError(f"topic {topic}: type {msgtype} is not installed here (only its Python package "
                               f"would let this tool read it)")
-        infos = self.node.get_publishers_info_by_topic(topic)
-        reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-        latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        qos = subscription_qos(self.node, topic, depth=100)
         return self.node.create_subscription(cls, topic, callback, qos)
 
 
