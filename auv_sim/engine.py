@@ -310,7 +310,8 @@ class _BatchSink:
             np.maximum(self.lead_max, lead2, out=self.lead_max)
             self.lead_n += 1
         m.velocity_funnel_violations += (np.abs(st.v_err) >= st.rho_v).any(axis=(1, 2))
-        m.schedule_delay_s = t - st.s_ref
+        if k == self.steps - 1:
+            m.schedule_delay_s = t - st.s_ref
 
     def finish(self, wall: float) -> BatchMetrics:
         m = self.m

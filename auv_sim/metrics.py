@@ -292,7 +292,7 @@ def check_spec(m: dict, spec: Spec) -> dict:
     reads as a pass. ``missed`` says by how much each failed check missed."""
     checks, missed = {}, {}
     for c in checks_of(spec):
-        value = m.get(c.key) if c.key != "shape_error_after_settle_m" or spec.shape is not None else None
+        value = m.get(c.key)
         ok = c.holds(value)
         checks[c.name] = ok
         if ok is False:

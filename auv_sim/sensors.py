@@ -384,7 +384,7 @@ def specific_force(x: np.ndarray, nu_r_dot: np.ndarray) -> np.ndarray:
 
 def feed(conditioner, deliveries: dict[str, Delivery], now: float) -> None:
     """Submit one step's deliveries to a :class:`~auv_formation.estimation.MeasurementConditioner`."""
-    d = deliveries[streams.IMU.name]        # first: relative positions are rotated with the heading
+    d = deliveries[streams.IMU.name]        # (any order: the conditioner tracks neighbours when it is read)
     conditioner.submit_imu(d.mask, d.value[..., 0], d.value[..., 1], d.stamp, now, force=d.value[..., 2:5])
     for stream in (streams.NEIGHBOUR, streams.DVL, streams.DEPTH, streams.USBL):
         d = deliveries[stream.name]
