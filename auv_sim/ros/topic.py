@@ -32,7 +32,9 @@ def message_to_dict(msg):
     """A ROS message as plain Python (dicts in field order, lists, numbers, strings)."""
     if hasattr(msg, "get_fields_and_field_types"):
         return {name: message_to_dict(getattr(msg, name)) for name in msg.get_fields_and_field_types()}
-    if isinstance(msg, (list, tuple)) or type(msg).__name__ in ("array", "ndarray"):
+    if hasattr(msg, "tolist"):               # numpy arrays (fixed-size fields: covariances) and array.array
+        return msg.tolist()
+    if isinstance(msg, (list, tuple)):
         return [message_to_dict(v) for v in msg]
     if isinstance(msg, bytes):
         return list(msg)
@@ -147,7 +149,7 @@ def _endpoint_lines(e) -> list[str]:
     q = e.qos_profile
     return [f"Node name: {e.node_name}", f"Node namespace: {e.node_namespace}", f"Topic type: {e.topic_type}",
             f"Endpoint type: {e.endpoint_type.name}",
-            f"QoS profile:", f"  Reliability: {q.reliability.name}", f"  History (Depth): {q.history.name} ({q.depth})",
+            "QoS profile:", f"  Reliability: {q.reliability.name}", f"  History (Depth): {q.history.name} ({q.depth})",
             f"  Durability: {q.durability.name}", ""]
 
 
@@ -164,18 +166,18 @@ def main(args: list[str] | None = None) -> int:
     p.set_defaults(run=cmd_list)
     p = sub.add_parser("info", parents=[common], help="a topic's type, publishers and subscribers")
     p.set_defaults(run=cmd_info)
-    p.add_argument("topic")
+    p.add_argument("topic", help="topic name, e.g. /auv1/ground_truth")
     p.add_argument("-v", "--verbose", action="store_true", help="each endpoint's node and QoS")
     p = sub.add_parser("echo", parents=[common], help="print a topic's messages as YAML")
     p.set_defaults(run=cmd_echo)
-    p.add_argument("topic")
+    p.add_argument("topic", help="topic name, e.g. /auv1/ground_truth")
     p.add_argument("--once", action="store_true", help="the first message, then exit")
     p.add_argument("--count", type=int, default=0, help="this many messages, then exit (default: until Ctrl-C)")
     p.add_argument("--field", help="print only this field, e.g. pose.pose.position")
     p.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds without a message")
     p = sub.add_parser("hz", parents=[common], help="a topic's rate")
     p.set_defaults(run=cmd_hz)
-    p.add_argument("topic")
+    p.add_argument("topic", help="topic name, e.g. /auv1/ground_truth")
     p.add_argument("--window", type=int, default=10_000, help="periods the statistics keep (default 10000)")
     p.add_argument("--duration", type=float, default=0.0, help="measure this long, print once, exit (default: "
                                                                   "print every second until Ctrl-C)")

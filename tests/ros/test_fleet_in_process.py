@@ -1,16 +1,19 @@
 """The whole fleet (simulator plus five controllers) in one test process, one executor, no launch."""
 
+import subprocess
+import sys
 import time
 
 import numpy as np
 import pytest
+import yaml
 
 from auv_formation.ros.controller import FormationControllerNode
 from auv_sim.ros.live import MonitorNode
 from auv_sim.metrics import compute_metrics
 from auv_sim.ros.params import ros_parameters
 from auv_sim.scenario import load_scenario
-from auv_sim.ros.simulator import SimulatorNode, run_lockstep, wait_for_graph
+from auv_sim.ros.simulator import SimulatorNode, fleet_topics, run_lockstep, wait_for_graph
 from auv_sim.study import run_study
 
 from .helpers import controller_overrides, overrides, ros_context, spin_until
@@ -21,7 +24,7 @@ pytestmark = pytest.mark.ros
 def test_whole_fleet_in_one_process_meets_the_specification_and_matches_the_study():
     sc = load_scenario(None, {"duration_s": 45})
     params = ros_parameters(sc, lockstep=True)
-    with ros_context() as (ctx, ex, _):
+    with ros_context() as (ctx, ex, domain):
         sim = SimulatorNode(scenario=sc, context=ctx,
                             parameter_overrides=overrides({"use_sim_time": True, **params["/simulator"]["ros__parameters"]}))
         ctrls = [FormationControllerNode(context=ctx, namespace=f"/auv{i}", parameter_overrides=controller_overrides(params, i))
@@ -30,16 +33,32 @@ def test_whole_fleet_in_one_process_meets_the_specification_and_matches_the_stud
         for node in (sim, *ctrls, mon):
             ex.add_node(node)
         wait_for_graph(ex, sim)
+        # ros2 topic's look at the running fleet, from outside the process (auv_sim.topic, subprocesses).
+        tools = {args[0]: subprocess.Popen([sys.executable, "-m", "auv_sim.topic", *args, "--domain-id", str(domain),
+                                            "--wait", "8"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for args in (("list", "-t"), ("info", "-v", "/auv1/ground_truth"),
+                              ("echo", "/auv1/ground_truth", "--once", "--timeout", "120"))}
         t0 = time.monotonic()
         run_lockstep(ex, sim)
         wall = time.monotonic() - t0
         sim.publish_status(finished=True)
         assert spin_until(ex, mon.complete, 10.0)
+        assert spin_until(ex, lambda: all(p.poll() is not None for p in tools.values()), 120.0)
+        printed = {name: p.communicate() for name, p in tools.items()}
         rec = mon.builder().build()
         for node in (sim, *ctrls, mon):
             node.destroy_node()
     m = compute_metrics(rec, sc.spec, wall_time=wall)
     assert len(rec.t) == 45 * 25 + 1
+    # What the topic tool printed is what the fleet published: its topics and types, endpoints, a message.
+    listed = {line.split(" [")[0]: line.split(" [")[1].rstrip("]") for line in printed["list"][0].splitlines()}
+    assert {t: listed.get(t) for t in fleet_topics(sc)} == fleet_topics(sc), printed["list"][1]
+    assert "Node name: simulator" in printed["info"][0] and "Node name: monitor" in printed["info"][0]
+    got = yaml.safe_load(printed["echo"][0].split("---")[0])
+    t = got["header"]["stamp"]["sec"] + got["header"]["stamp"]["nanosec"] * 1e-9 - params["/**"]["ros__parameters"]["mission_start_s"]
+    k = int(np.argmin(np.abs(rec.t - t)))
+    assert abs(rec.t[k] - t) < 1e-6
+    assert [got["pose"]["pose"]["position"][c] for c in "xyz"] == pytest.approx(rec.position[k, 1], abs=1e-12)
     assert m["funnel_violations"] == 0
     assert m["max_abs_edge_error_after_settle_m"] < 0.1
     assert m["min_pair_distance_m"] > 0.4

@@ -83,3 +83,33 @@ def test_an_empty_graph_or_an_unknown_topic_gets_one_line(talker):
         f"python -m auv_sim.topic list shows what is there"]
     r = topic(talker, "echo", "/auv1/usbl", "--once", "--field", "point.w")
     assert r.returncode == 2 and "--field point.w: no field 'w' here; fields: x, y, z" in r.stderr
+
+
+def _listed(stdout: str) -> dict:
+    """``list -t`` output as {topic: type}."""
+    return {line.split(" [")[0]: line.split(" [")[1].rstrip("]") for line in stdout.splitlines() if " [" in line}
+
+
+def test_list_info_echo_and_hz_against_a_replay_of_the_sample_bag_show_what_the_bag_holds(sample_replay):
+    d = sample_replay.domain
+    r = topic(d, "list", "-t")
+    assert r.returncode == 0, r.stderr
+    listed = _listed(r.stdout)
+    assert {t: listed.get(t) for t in sample_replay.types} == sample_replay.types     # every topic, with its type
+    r = topic(d, "info", "-v", "/auv1/ground_truth")
+    assert r.returncode == 0, r.stderr
+    assert "Type: nav_msgs/msg/Odometry" in r.stdout and "Publisher count: 1" in r.stdout
+    assert "Node name: replay" in r.stdout and "Endpoint type: PUBLISHER" in r.stdout
+    r = topic(d, "echo", "/auv1/ground_truth", "--once")
+    assert r.returncode == 0, r.stderr
+    got = yaml.safe_load(r.stdout.split("---")[0])
+    stamp = got["header"]["stamp"]["sec"] * 10**9 + got["header"]["stamp"]["nanosec"]
+    sent = sample_replay.bag_messages("/auv1/ground_truth")[stamp]
+    assert got["header"]["frame_id"] == sent.header.frame_id == "map_ned"
+    assert [got["pose"]["pose"]["position"][k] for k in "xyz"] == [sent.pose.pose.position.x, sent.pose.pose.position.y,
+                                                                     sent.pose.pose.position.z]
+    assert got["twist"]["twist"]["linear"]["x"] == sent.twist.twist.linear.x
+    r = topic(d, "hz", "/auv1/ground_truth", "--duration", "5")
+    assert r.returncode == 0, r.stderr
+    rate = float(r.stdout.split("average rate:")[1].split()[0])
+    assert rate == pytest.approx(sample_replay.rate_hz["/auv1/ground_truth"], rel=0.05)     # 25 Hz in the bag
