@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Callable
@@ -46,6 +47,49 @@ def write_json(obj: dict, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(_clean(obj), indent=2) + "\n")
     return path
+
+
+RUN_OUTPUTS = ("metrics.json", "suite.json", "summary.json", "envelope.json", "pids.json")
+"""Files that mark a folder as holding a run already (see :func:`run_folder`)."""
+
+
+def run_folder(requested: str | None, name: str, root: str | Path = "out") -> Path:
+    """The output folder of one run, never one that holds another run's files.
+
+    ``requested`` (``--out``): that folder, created; refused (ConfigError) if it holds a run already.
+    None: a fresh ``<root>/<name>-<YYYYmmdd-HHMMSS>`` (``-2``, ``-3`` ... when taken) and the symlink
+    ``<root>/<name>-latest`` pointed at it, so a second run never leaves its files beside the first's.
+    """
+    if requested:
+        out = Path(requested)
+        held = [f for f in RUN_OUTPUTS if (out / f).exists()]
+        if held:
+            raise ConfigError(f"--out {out}: holds a previous run already ({held[0]}); runs never share a folder: "
+                              f"pick a new one, remove it, or leave --out out for a fresh {root}/{name}-<time>")
+        out.mkdir(parents=True, exist_ok=True)
+        return out
+    import time
+
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    stem = f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out, k = root / stem, 1
+    while True:
+        try:
+            out.mkdir()
+            break
+        except FileExistsError:
+            k += 1
+            out = root / f"{stem}-{k}"
+    latest = root / f"{name}-latest"
+    tmp = root / f".{name}-latest.{os.getpid()}"
+    try:
+        tmp.unlink(missing_ok=True)
+        tmp.symlink_to(out.name)
+        os.replace(tmp, latest)
+    except OSError:                  # a file system without symlinks: the run folder alone
+        tmp.unlink(missing_ok=True)
+    return out
 
 
 def json_line(obj: dict) -> str:

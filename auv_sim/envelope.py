@@ -22,11 +22,10 @@ import argparse
 import csv
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-from auv_sim.cli import EXIT_OK, parse_sets, run_main, write_json
+from auv_sim.cli import EXIT_OK, parse_sets, run_folder, run_main, write_json
 from auv_sim.engine import Simulation
 from auv_sim.scenario import _merge, load_scenario
 
@@ -65,7 +64,7 @@ def markdown(cells: list[dict], noises: list[float], rates: list[float]) -> str:
 def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.envelope", description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=10, help="runs per cell (default 10)")
-    parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--seed", type=int, default=11, help="seed of the first run of each cell (default 11)")
     parser.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.002, 0.005, 0.01, 0.02],
                         help="relative-position noise levels [m]")
     parser.add_argument("--rates", type=float, nargs="+", default=[0.0, 20.0, 10.0],
@@ -73,11 +72,13 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--realistic", action="store_true", help="add 5 %% dropout and 20 ms latency")
     parser.add_argument("--config", help="scenario YAML (default: config/seabed_scan.yaml)")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field (repeatable)")
-    parser.add_argument("--out", default="out/envelope")
+    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/envelope-<time>, linked "
+                                         "from out/envelope-latest)")
     ns = parser.parse_args(args)
 
     def body() -> int:
         base = parse_sets(ns.set)
+        out = run_folder(ns.out, "envelope")
         cells = []
         t0 = time.perf_counter()
         for nz in ns.noise:
@@ -86,7 +87,6 @@ def main(args: list[str] | None = None) -> int:
                 cells.append(c)
                 print(f"noise {nz:g} m, rate {r:g} Hz: {c['passed']}/{c['runs']} pass "
                       f"(median max |e| {c['median_max_err_m']:.3f} m)", file=sys.stderr)
-        out = Path(ns.out)
         write_json({"cells": cells, "realistic": ns.realistic, "wall_time_s": time.perf_counter() - t0},
                    out / "envelope.json")
         with (out / "envelope.csv").open("w", newline="") as fh:

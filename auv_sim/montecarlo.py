@@ -19,7 +19,7 @@ Every run draws, from its own seed:
   and the like add noise, see docs/robustness.md).
 
 All runs advance as one array (``Simulation(runs=N)``). Writes into ``--out``
-(default ``out/montecarlo``): ``runs.csv`` (one row per run), ``summary.json``
+(default a fresh ``out/montecarlo-<time>``, linked from ``out/montecarlo-latest``): ``runs.csv`` (one row per run), ``summary.json``
 and ``montecarlo.png``; exits 0 when every run meets the whole specification
 (:func:`auv_sim.metrics.check_spec`), 1 otherwise, 2 for a bad config.
 """
@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from auv_formation.errors import ConfigError
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_main, write_json
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_folder, run_main, write_json
 from auv_sim.engine import BatchMetrics, Simulation
 from auv_sim.scenario import Scenario, load_scenario
 
@@ -72,12 +72,17 @@ def admissible_initial(sc: Scenario, rng: np.random.Generator, max_draws: int = 
         f"(every edge inside its initial funnel, every pair above safety_distance_m = {safety:g}); lower the jitter")
 
 
-def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> tuple[BatchMetrics, dict]:
-    """Fly ``runs`` randomised copies of ``sc`` as one batch; returns the metrics and the per-run table."""
+def check_batch(runs: int, perturbation: float) -> None:
+    """ConfigError unless ``runs`` >= 1 and 0 <= ``perturbation`` < 1."""
     if runs < 1:
         raise ConfigError(f"--runs {runs}: needs at least one run")
     if not 0.0 <= perturbation < 1.0:
         raise ConfigError(f"--perturbation {perturbation:g}: must be in [0, 1), e.g. 0.3 for +-30 %")
+
+
+def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> tuple[BatchMetrics, dict]:
+    """Fly ``runs`` randomised copies of ``sc`` as one batch; returns the metrics and the per-run table."""
+    check_batch(runs, perturbation)
     seeds = [seed + 1000 * k for k in range(runs)]
     starts, draws = [], []
     for s in seeds:
@@ -171,7 +176,8 @@ def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.montecarlo", description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=200, help="number of runs (default 200)")
     parser.add_argument("--seed", type=int, default=1, help="base seed; run k uses seed + 1000 k (default 1)")
-    parser.add_argument("--out", default="out/montecarlo", help="output directory (default out/montecarlo)")
+    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/montecarlo-<time>, linked "
+                                         "from out/montecarlo-latest)")
     parser.add_argument("--config", help="scenario YAML (default: config/seabed_scan.yaml)")
     parser.add_argument("--perturbation", type=float, default=0.3,
                         help="each plant coefficient scaled by up to +-this fraction (default 0.3)")
@@ -186,7 +192,8 @@ def main(args: list[str] | None = None) -> int:
         over = parse_sets(ns.set)
         over.setdefault("initial", {}).setdefault("position_jitter_m", ns.jitter)
         sc = load_scenario(ns.config, over)
-        out = Path(ns.out)
+        check_batch(ns.runs, ns.perturbation)
+        out = run_folder(ns.out, "montecarlo")
         print(f"montecarlo {sc.name}: {ns.runs} runs x {sc.n} vehicles, {sc.duration:g} s, plant +-"
               f"{100 * ns.perturbation:g} %, start jitter {sc.initial.position_jitter:g} m, sensors "
               f"{'ideal' if sc.sensors.ideal else 'realistic'}", file=sys.stderr)

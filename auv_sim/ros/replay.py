@@ -1,7 +1,7 @@
 """Replay a Jazzy rosbag2 MCAP bag onto live topics, as if the fleet were flying.
 
     python -m auv_sim.replay BAG [--rate R] [--loop] [--topics T ...] [--start-offset S] [--delay S]
-                             [--wait-for-subscribers S] [--no-clock]
+                             [--wait-for-subscribers S] [--no-clock] [--progress S]
 
 Every message is published on its original topic with its original type, in
 log-time order, paced by the wall clock at ``--rate`` times the recorded
@@ -92,9 +92,29 @@ def wait_acked(pubs: dict, timeout_s: float) -> list[str]:
     return late
 
 
+class Progress:
+    """A progress line every ``every_s`` wall seconds: replayed sim time, percentage, replay rate."""
+
+    def __init__(self, span_s: float, every_s: float) -> None:
+        self.span_s, self.every_s = max(span_s, 1e-9), every_s
+        self.t0 = self.last = time.monotonic()
+        self.s0 = None
+
+    def tick(self, s: float) -> None:
+        now = time.monotonic()
+        if self.s0 is None or s < self.s0:        # the first message, or the start of a loop
+            self.s0, self.t0 = s, now
+        if self.every_s <= 0 or now - self.last < self.every_s:
+            return
+        self.last = now
+        rate = (s - self.s0) / max(now - self.t0, 1e-9)
+        print(f"replayed {s:.1f} s of {self.span_s:.1f} s ({100.0 * s / self.span_s:.0f} %), {rate:.2f}x",
+              flush=True)
+
+
 def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.replay", description=__doc__.split("\n")[0])
-    parser.add_argument("bag")
+    parser.add_argument("bag", help="the bag folder (or its .mcap file)")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     parser.add_argument("--loop", action="store_true", help="start over at the end")
     parser.add_argument("--topics", nargs="+", help="replay only these topics")
@@ -104,6 +124,9 @@ def main(args: list[str] | None = None) -> int:
                         help="first wait (at most S seconds) until every replayed topic has a subscriber, e.g. a "
                              "recorder that must get every message (default 0: do not wait)")
     parser.add_argument("--no-clock", action="store_true", help="do not publish /clock from the bag's time")
+    parser.add_argument("--progress", type=float, default=5.0, metavar="S",
+                        help="print a progress line (sim time, percentage, rate) every S wall seconds (default 5; "
+                             "0: none)")
     parser.add_argument("--ack-timeout", type=float, default=30.0, metavar="S",
                         help="at the end, wait at most S seconds for reliable subscribers to acknowledge every "
                              "message (default 30)")
@@ -137,6 +160,9 @@ def main(args: list[str] | None = None) -> int:
                                      event_callbacks=quiet_publisher())
             for t, (_, cls, q, n) in chosen.items()}
     clock_pub = None if ns.no_clock else node.create_publisher(Clock, CLOCK, CLOCK_QOS)
+    print(f"replaying {ns.bag} on ROS domain {node.context.get_domain_id()}: "
+          f"{len(pubs)} topics, {span:.1f} s at {ns.rate:g}x" + (", looping" if ns.loop else ""), flush=True)
+    progress = Progress(span - ns.start_offset, ns.progress)
     sent = 0
     code = 0
     try:
@@ -170,6 +196,7 @@ def main(args: list[str] | None = None) -> int:
                     last_clock = log_ns
                 pubs[topic].publish(raw)
                 sent += 1
+                progress.tick((log_ns - start_ns) * 1e-9)
             if not ns.loop:
                 break
         # Reliable subscribers get every message: wait (bounded) until each has acknowledged the last one.

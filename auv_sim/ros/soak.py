@@ -19,7 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE
+from auv_formation.errors import ConfigError
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE, run_folder
 from auv_sim.ros.procs import die_with_parent
 from auv_sim.scenario import REPO
 
@@ -80,7 +81,8 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=35.0, help="mission length [s] (default 35)")
     parser.add_argument("--crash-at", type=float, default=12.0, help="mission time of the crash [s] (default 12)")
     parser.add_argument("--timeout", type=float, default=300.0, help="wall seconds before a run counts as hung")
-    parser.add_argument("--out", default="out/soak", help="one folder per run under this (default out/soak)")
+    parser.add_argument("--out", help="one folder per run under this, new or empty (default: a fresh out/soak-<time>, "
+                                         "linked from out/soak-latest)")
     ns = parser.parse_args(args)
     for name, value, low in (("--runs", ns.runs, 1), ("--hog", ns.hog, 0)):
         if value < low:
@@ -90,16 +92,21 @@ def main(args: list[str] | None = None) -> int:
         print(f"error: --crash-at {ns.crash_at:g}: must be inside the mission (0 .. --duration {ns.duration:g})",
               file=sys.stderr)
         return EXIT_USAGE
+    try:
+        root = run_folder(ns.out, "soak")
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     mode = "real time" if ns.realtime else "lockstep"
     print(f"soak: {ns.runs} {mode} missions of {ns.duration:g} s, vehicle 2's controller killed at "
           f"{ns.crash_at:g} s and restarted, {ns.hog} CPU hog(s)", flush=True)
     passed = 0
     with CpuHog(ns.hog):
         for k in range(1, ns.runs + 1):
-            ok, reason, wall = one_run(Path(ns.out) / f"run{k:03d}", ns.duration, ns.crash_at, ns.realtime, ns.timeout)
+            ok, reason, wall = one_run(root / f"run{k:03d}", ns.duration, ns.crash_at, ns.realtime, ns.timeout)
             passed += ok
             print(f"  run {k:3d}: {'pass' if ok else 'FAIL'}  {wall:6.1f} s wall  {reason}", flush=True)
-    print(f"passed {passed}/{ns.runs}")
+    print(f"passed {passed}/{ns.runs} (runs in {root})")
     return EXIT_OK if passed == ns.runs else EXIT_SPEC_FAILED
 
 
