@@ -2,7 +2,7 @@
 
     python -m auv_sim.bringup [--config F] [--duration S] [--realtime [--rate R]] [--out DIR]
                               [--domain-id N] [--no-bag | --bag DIR] [--no-figures] [--set KEY=VALUE ...]
-                              [--restart-on-crash] [--one-process]
+                              [--restart-on-crash] [--one-process] [--stall-timeout S] [--foxglove [PORT]]
 
 It picks a free ROS domain id (or ``--domain-id``), prints it so tools can
 attach (``ROS_DOMAIN_ID=N ros2 topic list``), keeps discovery on this host,
@@ -12,7 +12,7 @@ flies the mission (lockstep by default: deterministic, as fast as the
 machine allows; ``--realtime`` paces it by the wall clock), shows progress,
 records every topic into a Jazzy rosbag2 MCAP bag (``bags/<scenario>-<date>-<time>``,
 ``--no-bag`` to skip), writes ``metrics.json`` and the study's figures into ``--out`` (default
-``out/<scenario>-ros``), prints a summary and exits 0 when the paper's
+a fresh ``out/<scenario>-ros-<time>``, linked from ``out/<scenario>-ros-latest``), prints a summary and exits 0 when the paper's
 specification holds, 1 when it fails or a node dies, 2 for bad input.
 Ctrl-C (or SIGTERM) stops every process it started; children also die with it
 if it is killed outright (PR_SET_PDEATHSIG).
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from auv_formation.errors import ConfigError, FormationError
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_main, write_json
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_folder, run_main, write_json
 from auv_sim.ros.params import dump, ros_parameters
 from auv_sim.ros.procs import die_with_parent
 from auv_sim.scenario import Scenario, load_scenario
@@ -207,6 +207,8 @@ class MissionOptions:
     stall_timeout: float = 20.0
     """Wall seconds without a new simulator step (lockstep), or sim seconds without a command from a
     controller (real time), after which the mission fails naming what stalled."""
+    foxglove_port: int | None = None
+    """Start the Foxglove bridge (``python -m auv_sim.foxglove``) on this port beside the mission (None: not)."""
 
 
 class Mission:
@@ -273,6 +275,13 @@ class Mission:
             self.ex.add_node(self.recorder)
         py = sys.executable
         ros = ["--ros-args", "--params-file", str(self.params_file)]
+        if opts.foxglove_port is not None:
+            from auv_sim.ros.foxglove import write_layout
+            layout = write_layout(sc, self.out / "foxglove_layout.json")
+            fleet.start("foxglove", [py, "-m", "auv_sim.foxglove", "--port", str(opts.foxglove_port),
+                                     "--domain-id", str(self.domain), "--discovery", opts.discovery])
+            self.say(f"Foxglove bridge: ws://localhost:{opts.foxglove_port} (log: {self.out / 'foxglove.log'}); "
+                     f"layout for this fleet: {layout}")
         if opts.one_process:
             fleet.start("controllers", [py, "-m", "auv_formation.fleet", "--vehicles",
                                         *[f"auv{i}" for i in range(sc.n)], *ros])
@@ -320,7 +329,7 @@ class Mission:
                 self.say(f"  fault: killed {name}'s controller at t = {t_sim:.1f} s")
             if opts.restart_on_crash:
                 for name, code in fleet.dead().items():
-                    if name == "simulator" or restarts.get(name, 0) >= opts.max_restarts:
+                    if name in ("simulator", "foxglove") or restarts.get(name, 0) >= opts.max_restarts:
                         continue
                     restarts[name] = restarts.get(name, 0) + 1
                     fleet.start(name, fleet.commands[name])
@@ -387,7 +396,10 @@ class Mission:
         write_json(m, self.out / "metrics.json")
         if opts.figures:
             from auv_sim.figures import write_figures
-            write_figures(rec, self.out, title=f"{sc.name} (ROS bringup): paths and formation snapshots")
+            self.say(f"rendering figures into {self.out} ...")
+            t0 = time.monotonic()
+            paths = write_figures(rec, self.out, title=f"{sc.name} (ROS bringup): paths and formation snapshots")
+            self.say(f"wrote {', '.join(p.name for p in paths)} in {time.monotonic() - t0:.1f} s")
         return m
 
     # -- close -------------------------------------------------------------
@@ -519,12 +531,13 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, help="mission length [s] (default: the scenario's)")
     parser.add_argument("--realtime", action="store_true", help="pace by the wall clock instead of lockstep")
     parser.add_argument("--rate", type=float, default=1.0, help="real-time factor with --realtime (default 1)")
-    parser.add_argument("--out", help="output directory (default: out/<scenario>-ros)")
+    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/<scenario>-ros-<time>, "
+                                         "linked from out/<scenario>-ros-latest)")
     parser.add_argument("--domain-id", type=int, help="ROS domain id (default: a free one)")
     parser.add_argument("--discovery", choices=("localhost", "subnet"), default="localhost",
                         help="ROS_AUTOMATIC_DISCOVERY_RANGE for the nodes (default localhost: nothing leaves the host; "
                              "subnet: inspect from another machine)")
-    parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--no-bag", action="store_true", help="do not record the run")
     parser.add_argument("--bag", help="bag folder to record into (default: bags/<scenario>-<date>-<time>)")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON on the last line")
@@ -534,6 +547,9 @@ def main(args: list[str] | None = None) -> int:
                              "for large fleets; default: one process per vehicle")
     parser.add_argument("--restart-on-crash", action="store_true",
                         help="restart a controller process that dies (up to 3 times each) instead of failing")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=8765, metavar="PORT",
+                        help="also start the Foxglove bridge (python -m auv_sim.foxglove) on PORT (default 8765, "
+                             "localhost only) for a live view; writes foxglove_layout.json for this fleet")
     parser.add_argument("--stall-timeout", type=float, default=MissionOptions.stall_timeout, metavar="S",
                         help="fail (exit 1, naming what stalled) when no simulator step completes for S wall "
                              "seconds, or in real time when a controller is silent for S sim seconds (default 20)")
@@ -556,10 +572,12 @@ def main(args: list[str] | None = None) -> int:
             raise ConfigError(f"--duration {ns.duration}: must be > 0 seconds")
         if not ns.stall_timeout > 0:
             raise ConfigError(f"--stall-timeout {ns.stall_timeout}: must be > 0 seconds, e.g. 20")
+        if ns.foxglove is not None and not 1 <= ns.foxglove <= 65535:
+            raise ConfigError(f"--foxglove {ns.foxglove}: the port must be 1-65535, e.g. 8765")
         # This process (domain probe, monitor) follows the same discovery rule as its children.
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = ns.discovery.upper()
         sc = load_scenario(ns.config, parse_sets(ns.set))
-        out = Path(ns.out) if ns.out else Path("out") / f"{sc.name}-ros"
+        out = run_folder(ns.out, f"{sc.name}-ros")
         if ns.bag and Path(ns.bag).exists():
             raise ConfigError(f"--bag {ns.bag}: exists already; bags are never overwritten, pick another name")
         lock = acquire_domain(ns.domain_id)
@@ -573,7 +591,8 @@ def main(args: list[str] | None = None) -> int:
                 print(f"recording every topic into {bag_path}", flush=True)
             opts = MissionOptions(realtime=ns.realtime, rate=ns.rate, duration=ns.duration, figures=not ns.no_figures,
                                   discovery=ns.discovery, bag_path=bag_path, restart_on_crash=ns.restart_on_crash,
-                                  one_process=ns.one_process, stall_timeout=ns.stall_timeout)
+                                  one_process=ns.one_process, stall_timeout=ns.stall_timeout,
+                                  foxglove_port=ns.foxglove)
             m = run_mission(sc, out, lock.domain, opts)
         finally:
             lock.release()
