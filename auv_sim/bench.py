@@ -168,7 +168,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print the results as JSON on the last line")
     parser.add_argument("--no-ros", action="store_true", help="skip the ROS suite (in-process figures only)")
     parser.add_argument("--duration", type=float, default=30.0, help="simulated seconds per timed run (default 30)")
-    parser.add_argument("--out", default="out/bench.json")
+    parser.add_argument("--out", default="out/bench.json", help="JSON file of the figures (default out/bench.json)")
     ns = parser.parse_args(args)
 
     def body() -> int:

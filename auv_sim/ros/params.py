@@ -59,7 +59,8 @@ def dump(params: dict, header: str = "") -> str:
 
 def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.rosparams", description=__doc__.split("\n")[0])
-    parser.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG))
+    parser.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG),
+                        help="scenario YAML (default: config/seabed_scan.yaml)")
     parser.add_argument("--lockstep", action="store_true", help="controllers compute once per simulator step")
     ns = parser.parse_args(args)
 

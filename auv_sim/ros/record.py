@@ -207,7 +207,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--exclude", nargs="*", default=[], help="topics not to record")
     parser.add_argument("--wall-time", action="store_true", help="log times from the wall clock, not /clock")
     parser.add_argument("--duration", type=float, help="stop after this many wall seconds")
-    parser.add_argument("--no-compression", action="store_true")
+    parser.add_argument("--no-compression", action="store_true", help="write uncompressed MCAP chunks")
     parser.add_argument("--reindex", metavar="BAG", help="recover a bag whose recorder was killed, then exit")
     ns, ros_args = parser.parse_known_args(args)
     if ns.reindex:
