@@ -41,7 +41,7 @@ from auv_formation.conventions import (CLOCK_TOPIC, CURRENT_TOPIC, MARKERS_TOPIC
 from auv_formation.errors import ConfigError
 from auv_formation.ros.executor import make_executor
 from auv_formation.ros.messages import to_ns, to_time
-from auv_formation.ros.qos import CLOCK_QOS, COMMAND_QOS, RECORD_QOS, quiet_publisher
+from auv_formation.ros.qos import CLOCK_QOS, COMMAND_QOS, RECORD_QOS
 from auv_formation import streams
 from auv_sim.model import ground_velocity
 from auv_sim.plant import FleetPlant

@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, TwistWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -14,10 +13,10 @@ from sensor_msgs.msg import FluidPressure, Imu
 from auv_formation.ros.controller import FormationControllerNode
 from auv_formation.conventions import pressure_to_depth, quaternion_to_yaw, Topics
 from auv_formation.ros.messages import to_ns, to_time
-from auv_formation.ros.qos import CLOCK_QOS, COMMAND_QOS, RECORD_QOS, SENSOR_QOS
+from auv_formation.ros.qos import CLOCK_QOS, COMMAND_QOS, RECORD_QOS
 from auv_sim.ros.params import ros_parameters
 from auv_sim.scenario import load_scenario
-from auv_sim.ros.simulator import SimulatorNode, run_lockstep
+from auv_sim.ros.simulator import SimulatorNode
 
 from .helpers import controller_overrides, overrides, ros_context, spin_until
 
