@@ -24,6 +24,9 @@ import time
 from auv_formation.errors import ConfigError
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, run_main
 
+SETTLE_S = 1.0
+"""``info``: the endpoint lists must hold still this long (within ``--wait``) before they are printed."""
+
 DISCOVERY = ("localhost", "subnet", "off")
 """ROS_AUTOMATIC_DISCOVERY_RANGE values (off: no discovery, this process alone)."""
 
@@ -213,10 +216,18 @@ def cmd_info(tool: TopicTool, ns) -> int:
                 [e for e in tool.node.get_subscriptions_info_by_topic(ns.topic)
                  if e.node_name != tool.node.get_name()])
 
-    # A node's name arrives after its endpoints (on ros_discovery_info): wait for it, within --wait.
+    # A participant's endpoints are discovered one by one, and a node's name arrives after them (on
+    # ros_discovery_info): wait, within --wait, until the lists have held still for SETTLE_S, names known.
     deadline = time.monotonic() + tool.wait_s
     pubs, subs = ends()
-    while time.monotonic() < deadline and any(e.node_name.startswith("_NODE_NAME_UNKNOWN") for e in pubs + subs):
+    seen, still_since = None, time.monotonic()
+    while time.monotonic() < deadline:
+        now = [(e.node_namespace, e.node_name, e.endpoint_type.name) for e in pubs + subs]
+        if now != seen:
+            seen, still_since = now, time.monotonic()
+        elif (time.monotonic() - still_since >= SETTLE_S
+              and not any(e.node_name.startswith("_NODE_NAME_UNKNOWN") for e in pubs + subs)):
+            break
         tool.spin_for(0.1)
         pubs, subs = ends()
     print(f"Type: {', '.join(types)}")
