@@ -30,16 +30,46 @@ still depends on that vehicle's measurements only (a tested property).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 import numpy as np
 
 from auv_formation.errors import ConfigError
-from auv_formation.schema import option, section, validate
+from auv_formation.schema import keys, option, section, validate
 from auv_formation.performance import (DistanceFunnel, inside_distance_funnel, modulated_distance_error,
                                        modulated_velocity_error)
 from auv_formation.pace import Pace, PaceSpec
 from auv_formation.trajectory import Trajectory
+
+
+# --------------------------------------------------------------------------- laws
+@dataclass(frozen=True)
+class Law:
+    """What a ``controller.law`` computes: its distance term, and whether this project's additions fly.
+
+    The additions are the followers' integral and feedforward (k_I, k_F), the velocity-loop integral
+    (k_Vi), the speed limit, proximity avoidance and the leader's pace (docs/control.md).
+    """
+
+    name: str
+    prescribed: bool
+    """Distance term: True ``-k_E R^T Xi_E E`` (eqs. 10-12), False the gradient law ``-k_G R^T e``."""
+    additions: bool
+    give_up: bool
+    """Edges outside their funnel too long leave the law (a prescribed-performance safeguard)."""
+    gains: tuple[str, ...]
+    """The gains it reads."""
+
+
+LAWS = {law.name: law for law in (
+    Law("ppc", prescribed=True, additions=True, give_up=True, gains=("k_E", "k_P", "k_V", "k_I", "k_F", "k_Vi")),
+    Law("paper", prescribed=True, additions=False, give_up=False, gains=("k_E", "k_P", "k_V")),
+    Law("gradient", prescribed=False, additions=True, give_up=False, gains=("k_G", "k_P", "k_V", "k_I", "k_F", "k_Vi")),
+)}
+"""``ppc``: this project's controller; ``paper``: eqs. 10-17 exactly (with the clamp before the logarithm that
+keeps the numbers finite); ``gradient``: Remark 3's classic law with this project's velocity loop, limits,
+additions and sensors."""
 
 
 # --------------------------------------------------------------------------- parameters
@@ -63,6 +93,9 @@ class Gains:
     k_Vi: float = option(0.0, "k_Vi", low=0)
     """Integral gain of the velocity loop [N s/m per s] (0: the paper's law): the integral carries the
     drag, so the proportional (funnel) part can stay soft enough for DVL latency."""
+    k_G: float = option(8.0, "k_G", low=0, low_open=True, unit="1/s")
+    """Gain of the gradient law ``v_d = -k_G R^T e`` [1/s] (``controller.law: gradient`` only; the best of the
+    sweep that ``python -m auv_sim.compare`` prints)."""
 
     def __post_init__(self) -> None:
         validate(self, "gains")
@@ -240,6 +273,8 @@ class ConditionerSpec:
 class ControllerSpec:
     """Everything a vehicle's controller needs besides its neighbour list."""
 
+    law: str = option("ppc", "law", "string", choices=tuple(LAWS))
+    """The formation law: ``ppc`` (this project's), ``paper`` (eqs. 10-17 alone) or ``gradient`` (Remark 3)."""
     dims: int = option(2, "dims", "integer")
     """2: formation in the horizontal plane, depth by PID; 3: formation in space."""
     rate_hz: float = option(25.0, "rate_hz", low=0, low_open=True, high=1000, unit="Hz")
@@ -265,6 +300,17 @@ class ControllerSpec:
         if self.dims not in (2, 3):
             raise ConfigError(f"controller.dims = {self.dims!r}: must be 2 (planar, depth PID) or 3")
         validate(self, "controller")
+        self.check_law_gains()
+
+    def check_law_gains(self) -> None:
+        """Raise when a gain that the chosen law does not read is set (differs from its default)."""
+        law = LAWS[self.law]
+        for f, k in keys(Gains):
+            value = getattr(self.gains, f.name)
+            if f.name not in law.gains and value != f.default:
+                users = ", ".join(name for name, other in LAWS.items() if f.name in other.gains)
+                raise ConfigError(f"controller.gains.{k.key} = {value:g}: controller.law = {self.law} does not use it "
+                                  f"(laws that do: {users}); drop it, or choose one of those laws")
 
 
 # --------------------------------------------------------------------------- pure laws
@@ -312,6 +358,21 @@ def formation_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.nd
     if rel_ok is not None:
         xi *= rel_ok
     return S @ (rel * xi[..., None]), e
+
+
+def gradient_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.ndarray, k_G: float,
+                      S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The gradient law of the paper's Remark 3, ``v = -k_G R^T e``, per vehicle in its body frame.
+
+    ``v_i = k_G sum_{j in N_i} e_ij rel_ij / ||rel_ij||`` (R's rows are the unit vectors of eq. 4). Shapes
+    and returns as :func:`formation_velocity`; ``k_G`` [1/s].
+    """
+    dist = _norm(rel)
+    e = dist - d_star
+    w = e * (k_G / np.fmax(dist, 1e-9))
+    if rel_ok is not None:
+        w = w * rel_ok
+    return S @ (rel * w[..., None]), e
 
 
 def avoidance_velocity(contacts: np.ndarray, ok: np.ndarray, safety: float, spec: AvoidanceSpec) -> np.ndarray:
@@ -564,7 +625,10 @@ class FormationController:
         self._followers = ~self.leader[:, None]
         self._lead_h = (self.owner == self._leader_idx[0]) if self._leader_idx.size else None
         """The leader's own half-edges (its pace reads their errors)."""
-        self.pace = Pace(trajectory, spec.pace, self.batch_shape) if self._li is not None else None
+        self.law = LAWS[spec.law]
+        # The paper's leader tracks p_d(t) on the clock: no pace.
+        pace = spec.pace if self.law.additions else dataclasses.replace(spec.pace, enabled=False)
+        self.pace = Pace(trajectory, pace, self.batch_shape) if self._li is not None else None
         self.reset()
 
     def reset(self) -> None:
@@ -635,17 +699,20 @@ class FormationController:
         stream is stale: the axes it cannot control are zeroed, a leader without USBL drops its
         tracking term, and integrators freeze.
         """
-        spec = self.spec
+        spec, law = self.spec, self.law
         gains = spec.gains
         d = self._dims
         dt = 0.0 if self.last_t is None else max(t - self.last_t, 0.0)
         self.last_t = t
         rho_lo, rho_hi = self.funnel.bounds(t)
         rel_ok = m.rel_ok
-        give_up = spec.funnel.give_up_after_s
+        give_up = spec.funnel.give_up_after_s if law.give_up else 0.0
         if give_up > 0.0 and self._any_given_up:
             rel_ok = ~self.given_up if rel_ok is None else rel_ok & ~self.given_up
-        v_d, e = formation_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
+        if law.prescribed:
+            v_d, e = formation_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
+        else:
+            v_d, e = gradient_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, gains.k_G, self.S)
         if self._any_given_up:
             self._recover(v_d, m, e, rho_lo, rho_hi)
         if give_up > 0.0 and (self._any_outside or np.count_nonzero(np.abs(e) >= self._narrowest(t))):
@@ -662,7 +729,8 @@ class FormationController:
         # Terms the vehicle holds in compass axes (north, east; from its own heading only), rotated
         # into its body frame at once: the followers' learned drift velocity and the leader's tracking.
         compass = None
-        if gains.k_I > 0.0:
+        k_I, k_F, k_Vi = (gains.k_I, gains.k_F, gains.k_Vi) if law.additions else (0.0, 0.0, 0.0)
+        if k_I > 0.0:
             # Followers learn the formation's drift velocity (the leader has p_d_dot); see docs/control.md.
             # Kept in compass axes so it does not turn with the vehicle when it yaws; frozen while the
             # last command saturated (anti-windup) or the velocity is not measured.
@@ -670,16 +738,16 @@ class FormationController:
             active = self._followers & (~self._saturated & self._following)[..., None]
             if health is not None:
                 active = active & (health.dvl_ok & health.imu_ok)[..., None]
-            integ *= (gains.k_I * dt) * active
+            integ *= (k_I * dt) * active
             integ += self.velocity_integral
             np.fmax(integ, self._vmin, out=integ)
             self.velocity_integral = compass = np.fmin(integ, self._vmax, out=integ).copy()
-        if gains.k_F > 0.0 and m.nbr_velocity is not None:
+        if k_F > 0.0 and m.nbr_velocity is not None:
             # Move with the neighbours: the mean estimated velocity of the usable ones.
             ok = self.upstream if m.rel_ok is None else m.rel_ok * self.upstream
             count = ok @ self.S.T
             mean = (self.S @ (m.nbr_velocity[..., :d] * ok[..., None])) / np.fmax(count, 1.0)[..., None]
-            mean *= gains.k_F * self._followers
+            mean *= k_F * self._followers
             compass = mean if compass is None else compass + mean
         li = self._li
         p_d = v_ref = s_ref = None
@@ -693,12 +761,14 @@ class FormationController:
             compass[..., li, :] = track
         if compass is not None:
             v_d += rotate(compass, heading.conj())
-        vmax = spec.limits.max_speed
-        speed = _norm(v_d)
-        speed_limited = speed > vmax
-        if np.count_nonzero(speed_limited):
-            v_d *= (vmax / np.fmax(speed, vmax))[..., None]
-        if m.contacts is not None and spec.avoidance.radius > 0.0:
+        speed_limited = False
+        if law.additions:
+            vmax = spec.limits.max_speed
+            speed = _norm(v_d)
+            speed_limited = speed > vmax
+            if np.count_nonzero(speed_limited):
+                v_d *= (vmax / np.fmax(speed, vmax))[..., None]
+        if law.additions and m.contacts is not None and spec.avoidance.radius > 0.0:
             # After the formation's speed limit, so a push away always wins over the formation's pull.
             ok = np.ones(m.contacts.shape[:-1], dtype=bool) if m.contacts_ok is None else m.contacts_ok
             v_d += avoidance_velocity(m.contacts[..., :d], ok, spec.funnel.safety_distance, spec.avoidance)
@@ -714,12 +784,12 @@ class FormationController:
         rho_v = self.velocity_funnel(t)
         tau = np.empty(nu.shape)
         tau[..., :d] = velocity_force(v_err, rho_v, gains.k_V)
-        if gains.k_I > 0.0 or gains.k_Vi > 0.0:
+        if k_I > 0.0 or k_Vi > 0.0:
             tracking = np.abs(v_err) < self._rho_v_inf       # the integrators learn only from these axes
-        if gains.k_I > 0.0:
+        if k_I > 0.0:
             # (an elementwise and of the axes: a third of the cost of tracking.all(axis=-1) on these sizes)
             self._following = tracking[..., 0] & tracking[..., 1] if d == 2 else tracking.all(axis=-1)
-        if gains.k_Vi > 0.0:
+        if k_Vi > 0.0:
             # Velocity PI: the integral learns the drag; frozen on saturated axes (anti-windup) and
             # while the velocity is not measured.
             # Conditional integration: only while the error is within the steady-state width, so a large
@@ -727,7 +797,7 @@ class FormationController:
             active = (np.abs(tau[..., :d]) < self._limits[:d]) & tracking
             if health is not None:
                 active = active & (health.dvl_ok & health.imu_ok)[..., None]
-            vi = self.velocity_force_integral - (gains.k_Vi * dt) * v_err * active
+            vi = self.velocity_force_integral - (k_Vi * dt) * v_err * active
             lim = self._limits[:d]
             self.velocity_force_integral = np.fmin(np.fmax(vi, -lim), lim)
             tau[..., :d] += self.velocity_force_integral

@@ -81,6 +81,8 @@ def validate(spec: Any, where: str) -> None:
             check_bounds(name, value, k.low, k.high, False, False, "")
         elif k.kind == "boolean" and not isinstance(value, bool):
             raise ConfigError(f"{name}: must be true or false, got {show(value)}")
+        elif k.kind == "string" and (not isinstance(value, str) or (k.choices is not None and value not in k.choices)):
+            raise ConfigError(f"{name}: {show(value)} is not one of {', '.join(map(repr, k.choices or ()))}")
 
 
 def _number(name: str, value: Any, k: Key) -> None:

@@ -21,6 +21,7 @@ initial:                 # start near the formation, at rest
   heading_jitter_deg: 20.0
 
 controller:
+  law: ppc               # ppc (this project's), paper (eqs. 10-17 alone), gradient (-k_G R^T e): docs/control.md
   dims: 2                # formation in the horizontal plane, depth by PID
   rate_hz: 25
   funnel:                # the paper's performance specification

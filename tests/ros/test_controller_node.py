@@ -130,9 +130,13 @@ def expected_tau(node, t, rel, nu, psi, depth, steps_before=0):
     return tau[0]
 
 
-def test_controller_computes_the_core_law_from_its_own_sensor_topics():
+@pytest.mark.parametrize("law", ["ppc", "paper", "gradient"])
+def test_controller_computes_the_core_law_from_its_own_sensor_topics(law):
+    # (the paper's law reads no k_F: setting it there would be refused)
+    extra = dict(RAW, law=law) if law != "paper" else {"measurements.filter": False, "law": law}
     with ros_context() as (ctx, ex, _):
-        node, fake = controller_and_fake(ctx, ex, extra=RAW)
+        node, fake = controller_and_fake(ctx, ex, extra=extra)
+        assert node.spec.law == law
         start = node.mission_start_ns
         # Before any sensor data: a zero command and a WARN status that says what is missing.
         fake.tick(start)
@@ -415,6 +419,8 @@ def test_sensor_queues_keep_every_message_in_lockstep_and_only_the_newest_in_rea
     ({"sensor_qos": "fast"}, "sensor_qos = 'fast'"),
     ({"sensor_queue_depth": -1}, "sensor_queue_depth = -1: must be an integer >= 0"),
     ({"trajectory.kind": "spiral"}, "trajectory.kind: 'spiral' is not one of"),
+    ({"law": "pid"}, "law: 'pid' is not one of 'ppc', 'paper', 'gradient'"),
+    ({"gains.k_G": 3.0}, r"gains.k_G = 3: controller.law = ppc does not use it \(laws that do: gradient\)"),
 ])
 def test_bad_parameters_are_refused_with_the_field(extra, message):
     with ros_context() as (ctx, ex, _):
