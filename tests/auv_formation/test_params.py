@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import pytest
+import yaml
 
 from auv_formation import schema
 from auv_formation.config import Section
@@ -16,8 +17,8 @@ from auv_sim.ros.params import ros_parameters
 from auv_sim.scenario import load_scenario
 
 CONFIGS = sorted(p for p in (Path(__file__).resolve().parents[2] / "config").glob("*.yaml")
-                 if not p.name.endswith(".params.yaml") and p.name != "suite.yaml")
-"""The scenario files (not parameter files, not the mission suite)."""
+                 if not p.name.endswith(".params.yaml") and not {"rows", "missions"} & set(yaml.safe_load(p.read_text())))
+"""The scenario files (not parameter files, not the mission suite or the law comparison)."""
 
 
 def node_getter(params: dict, vehicle: str):

@@ -1,0 +1,355 @@
+"""The laws side by side: this project's controller, the paper's eqs. 10-17 and the gradient law, on the same
+missions and seeds.
+
+    python -m auv_sim.compare [--missions A,B] [--laws ppc,paper,gradient] [--runs N] [--k-g K]
+                              [--no-continuous] [--duration S] [--jobs N] [--out DIR] [--json] [--no-figures]
+
+``config/compare.yaml`` names the missions (rows of the suite, optionally on another base scenario, e.g. the
+noisy config), the laws (``controller.law`` and its gains) and a sweep of the gradient law's ``k_G`` on the
+first mission; the best of the sweep (the most checks of the specification met, then the smallest max |e|
+after settling) flies the gradient law everywhere (``--k-g`` skips the sweep). Per mission and law: one
+nominal run (its metrics) and a Monte Carlo batch of ``--runs`` runs with +-30 % plant error and 0.25 m
+start jitter (its pass rate). Prints the sweep, one table per mission, where the prescribed-performance
+controller (ppc) beats the gradient law and where it does not, and the paper's law in continuous time next
+to the same law at the control rates and thrust of an LBV150. Writes ``compare.json`` and, per mission,
+``compare_<mission>.png`` (each law's worst edge error in its funnel, side by side, and the closest pair
+over time) into ``--out``. Exits 0 when every run could be flown (the tables say which pass), 2 for bad
+input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from auv_formation.config import Section, load_yaml
+from auv_formation.errors import ConfigError
+from auv_sim.cli import EXIT_OK, json_line, run_folder, run_main, write_json
+from auv_sim.scenario import REPO, Scenario, _merge, load_scenario
+
+COMPARE_CONFIG = REPO / "config" / "compare.yaml"
+PERTURBATION, JITTER_M = 0.3, 0.25
+"""The Monte Carlo of every cell: plant coefficients +-30 %, followers within 0.25 m of their slots."""
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A table line: its label, the metrics key, how to print it, and whether more is better."""
+
+    label: str
+    key: str
+    fmt: str
+    higher_is_better: bool = False
+
+
+METRICS = (
+    Metric("funnel violations", "funnel_violations", "{:d}"),
+    Metric("velocity-funnel violations", "velocity_funnel_violations", "{:d}"),
+    Metric("max |e| after settling [m]", "max_abs_edge_error_after_settle_m", "{:.3f}"),
+    Metric("closest pair (every pair) [m]", "min_pair_distance_m", "{:.3f}", higher_is_better=True),
+    Metric("leader rms [m]", "leader_tracking_rms_m", "{:.3f}"),
+    Metric("peak force [N]", "max_thrust_n", "{:.1f}"),
+    Metric("saturated samples [%]", "saturated_percent", "{:.1f}"),
+    Metric("Monte Carlo +-30 % [passed]", "mc_passed", "{:d}", higher_is_better=True),
+)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What ``config/compare.yaml`` asks for."""
+
+    missions: dict[str, dict]
+    """Mission -> {row, base}."""
+    laws: dict[str, dict]
+    """Law -> scenario overrides."""
+    sweep: tuple[float, ...]
+    continuous: dict[str, dict]
+    continuous_duration: float
+    seed: int
+    suite: object
+
+    def scenario(self, mission: str, overrides: dict) -> Scenario:
+        m = self.missions[mission]
+        base = m.get("base")
+        row = self.suite.rows[m["row"]] or {}
+        path = COMPARE_CONFIG.parent / base if base else self.suite.base
+        try:
+            return load_scenario(path, _merge(_merge(row, {"seed": self.seed}), overrides))
+        except ConfigError as exc:
+            raise ConfigError(f"{COMPARE_CONFIG.name}: mission {mission}: {exc}") from None
+
+
+def load_plan(path: str | Path | None = None) -> Plan:
+    from auv_sim.suite import load_suite
+
+    path = Path(path) if path is not None else COMPARE_CONFIG
+    top = Section(load_yaml(path), "")
+    suite = load_suite(path.parent / top.string("suite", "suite.yaml"))
+    seed = int(top.number("seed", 1, low=0))
+    missions = top.raw("missions")
+    for name, m in missions.items():
+        if not isinstance(m, dict) or m.get("row") not in suite.rows:
+            raise ConfigError(f"{path}: missions.{name}: need {{row: ROW}} with a row of {suite.source} "
+                              f"({', '.join(suite.rows)})")
+    laws = {k: dict(v or {}) for k, v in top.raw("laws").items()}
+    s = Section(top.raw("sweep", {"k_G": [2.0]}), "sweep")
+    sweep = tuple(float(k) for k in s.numbers("k_G", low=0, low_open=True))
+    s.close()
+    cont = Section(top.raw("continuous", {"rows": {}}), "continuous")
+    duration = cont.number("duration_s", 60.0, low=0, low_open=True, unit="s")
+    rows = {k: dict(v or {}) for k, v in (cont.raw("rows", {}) or {}).items()}
+    cont.close()
+    top.close()
+    return Plan(missions, laws, sweep, rows, duration, seed, suite)
+
+
+def _fly(args: tuple) -> dict:
+    """One cell: the nominal run's metrics and figure series, and (runs > 0) the Monte Carlo pass count."""
+    plan, mission, overrides, runs = args
+    from auv_sim.montecarlo import run_montecarlo
+    from auv_sim.study import run_study
+
+    sc = plan.scenario(mission, overrides)
+    t0 = time.perf_counter()
+    m, rec = run_study(sc)
+    out = {key: m[key] for key in ("funnel_violations", "velocity_funnel_violations",
+                                   "max_abs_edge_error_after_settle_m", "min_pair_distance_m",
+                                   "leader_tracking_rms_m", "max_thrust_n", "first_violation_s")}
+    out["saturated_percent"] = 100.0 * m["saturated_share"]
+    out["safety_m"] = sc.controller.funnel.safety_distance
+    out["passed"] = bool(m["spec"]["passed"])
+    out["checks_met"] = sum(v is True for v in m["spec"]["checks"].values())
+    out["series"] = series(rec)
+    out["closest_pair_at_s"] = float(rec.t[int(np.argmin(out["series"]["closest"]))])
+    if runs:
+        mc_sc = plan.scenario(mission, _merge(overrides, {"initial": {"position_jitter_m": JITTER_M}}))
+        _, table = run_montecarlo(mc_sc, runs, 1000 * plan.seed + 1, PERTURBATION)
+        out["mc_passed"], out["mc_runs"] = int(table["passed"].sum()), runs
+    out["wall_time_s"] = time.perf_counter() - t0
+    return out
+
+
+def series(rec) -> dict:
+    """What the figures draw: the worst edge's error and funnel, and the closest pair over time."""
+    p = rec.position[..., :rec.dims]
+    edges = np.array(rec.edges)
+    e = np.linalg.norm(p[:, edges[:, 0]] - p[:, edges[:, 1]], axis=-1) - rec.d_star
+    worst = int(np.argmax(np.max(np.abs(e) / np.fmin(rec.rho_lo, rec.rho_hi), axis=0)))
+    iu = np.triu_indices(p.shape[1], 1)
+    gaps = np.linalg.norm(p[:, :, None, :] - p[:, None, :, :], axis=-1)[:, iu[0], iu[1]]
+    return {"t": rec.t, "edge": tuple(int(v) for v in edges[worst]), "e": e[:, worst],
+            "rho_lo": rec.rho_lo[:, worst], "rho_hi": rec.rho_hi[:, worst], "closest": gaps.min(axis=1)}
+
+
+def best_k_g(sweep: list[dict]) -> float:
+    """The sweep's best: the most checks met, then the smallest max |e| after settling (NaN last)."""
+    def key(c):
+        err = c["max_abs_edge_error_after_settle_m"]
+        return (-c["checks_met"], err if np.isfinite(err) else np.inf)
+    return min(sweep, key=key)["k_G"]
+
+
+def _cell(value, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "n/a"
+    return fmt.format(int(value) if "d" in fmt else value)
+
+
+def mission_table(mission: str, cells: dict[str, dict], runs: int) -> list[str]:
+    laws = list(cells)
+    lines = [f"{'':30s}" + "".join(f"{law:>12s}" for law in laws)]
+    for metric in METRICS:
+        if metric.key == "mc_passed" and not runs:
+            continue
+        text = [_cell(cells[law].get(metric.key), metric.fmt) + (f"/{runs}" if metric.key == "mc_passed" else "")
+                for law in laws]
+        lines.append(f"{metric.label:30s}" + "".join(f"{t:>12s}" for t in text))
+    lines.append(f"{'specification':30s}" + "".join(f"{'PASSED' if cells[law]['passed'] else 'FAILED':>12s}"
+                                                     for law in laws))
+    return lines
+
+
+def verdict(cells: dict[str, dict], runs: int, a: str = "ppc", b: str = "gradient") -> list[str]:
+    """Where law ``a`` beats law ``b``, where it does not, and where they tie, metric by metric."""
+    if a not in cells or b not in cells:
+        return []
+    better, worse, tie = [], [], []
+    for metric in METRICS:
+        if metric.key == "mc_passed" and not runs:
+            continue
+        x, y = cells[a].get(metric.key), cells[b].get(metric.key)
+        if x is None or y is None or not (np.isfinite(x) and np.isfinite(y)):
+            tie.append(metric.label + " (n/a)")
+            continue
+        tol = 0.0 if "d" in metric.fmt else 0.5 * 10.0 ** -int(metric.fmt.split(".")[1][0])
+        if abs(x - y) <= tol:
+            tie.append(metric.label)
+        elif (x > y) == metric.higher_is_better:
+            better.append(metric.label)
+        else:
+            worse.append(metric.label)
+    return [f"  {a} better than {b}: {', '.join(better) or 'nothing'}",
+            f"  {b} better than {a}: {', '.join(worse) or 'nothing'}",
+            f"  equal: {', '.join(tie) or 'nothing'}"]
+
+
+def write_figure(mission: str, cells: dict[str, dict], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    laws = list(cells)
+    fig, axes = plt.subplots(2, len(laws), figsize=(4.2 * len(laws), 6.4), sharex=True, squeeze=False)
+    for k, law in enumerate(laws):
+        s = cells[law]["series"]
+        ax = axes[0, k]
+        ax.fill_between(s["t"], -s["rho_lo"], s["rho_hi"], color="0.88", label="funnel")
+        ax.plot(s["t"], s["e"], lw=0.9, label=f"e of edge {s['edge']}")
+        ax.set_ylim(-1.1 * float(np.max(s["rho_lo"])), 1.1 * float(np.max(s["rho_hi"])))
+        ax.set_title(f"{law}: worst edge error in its funnel")
+        ax.set_ylabel("e [m]")
+        ax.legend(loc="upper right", fontsize=7)
+        ax = axes[1, k]
+        ax.plot(s["t"], s["closest"], lw=0.9)
+        ax.axhline(cells[law]["safety_m"], color="r", lw=0.8, ls="--", label="safety distance")
+        ax.set_title(f"{law}: closest pair (every pair)")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("distance [m]")
+        ax.legend(loc="upper right", fontsize=7)
+    fig.suptitle(f"{mission}: the laws side by side")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _run_all(work: list[tuple], jobs: int) -> list[dict]:
+    if jobs == 1:
+        return [_fly(w) for w in work]
+    with ProcessPoolExecutor(jobs) as pool:
+        return list(pool.map(_fly, work))
+
+
+def main(args: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m auv_sim.compare", description=__doc__.split("\n")[0])
+    parser.add_argument("--config", help="comparison file (default: config/compare.yaml)")
+    parser.add_argument("--missions", help="comma-separated missions (default: all of the file's)")
+    parser.add_argument("--laws", help="comma-separated laws (default: all of the file's)")
+    parser.add_argument("--runs", type=int, default=20, help="Monte Carlo runs per mission and law (default 20; "
+                                                                 "0: none)")
+    parser.add_argument("--k-g", type=float, help="the gradient law's k_G (default: the best of the file's sweep)")
+    parser.add_argument("--duration", type=float, help="fly every mission this long [s] (default: each one's)")
+    parser.add_argument("--no-continuous", action="store_true", help="skip the paper's law in continuous time")
+    parser.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
+    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/compare-<time>, linked "
+                                         "from out/compare-latest)")
+    parser.add_argument("--json", action="store_true", help="print compare.json's content (without series) last")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ns = parser.parse_args(args)
+    return run_main(lambda: _compare(ns))
+
+
+def _pick(listed: str | None, known: dict, what: str) -> list[str]:
+    if not listed:
+        return list(known)
+    names = [x.strip() for x in listed.split(",") if x.strip()]
+    for x in names:
+        if x not in known:
+            raise ConfigError(f"--{what} {listed}: no {what[:-1]} {x!r}; choices: {', '.join(known)}")
+    return names
+
+
+def _compare(ns) -> int:
+    plan = load_plan(ns.config)
+    missions, laws = _pick(ns.missions, plan.missions, "missions"), _pick(ns.laws, plan.laws, "laws")
+    if ns.runs < 0:
+        raise ConfigError(f"--runs {ns.runs}: need 0 (no Monte Carlo) or more")
+    if ns.jobs < 0:
+        raise ConfigError(f"--jobs {ns.jobs}: need 0 (one per core) or more")
+    if ns.k_g is not None and not ns.k_g > 0:
+        raise ConfigError(f"--k-g {ns.k_g:g}: the gradient gain must be > 0 [1/s]")
+    extra = {} if ns.duration is None else {"duration_s": ns.duration}
+    for mission in missions:                  # everything loads before anything flies: bad input exits 2 at once
+        for law in laws:
+            plan.scenario(mission, _merge(plan.laws[law], extra))
+    jobs = ns.jobs or (os.cpu_count() or 1)
+    out = run_folder(ns.out, "compare")
+    t0 = time.perf_counter()
+    report: dict = {"missions": {}, "laws": {k: plan.laws[k] for k in laws}, "runs": ns.runs, "seed": plan.seed}
+    k_g = ns.k_g
+    if "gradient" in laws and k_g is None:
+        first = missions[0]
+        print(f"sweeping the gradient law's k_G on {first}: {', '.join(f'{k:g}' for k in plan.sweep)}",
+              file=sys.stderr, flush=True)
+        work = [(plan, first, _merge(_merge(plan.laws["gradient"], extra), {"controller": {"gains": {"k_G": k}}}), 0)
+                for k in plan.sweep]
+        sweep = [dict(c, k_G=k) for c, k in zip(_run_all(work, jobs), plan.sweep)]
+        k_g = best_k_g(sweep)
+        print(f"\ngradient law, k_G sweep on {first} ({'' if ns.duration is None else f'{ns.duration:g} s, '}"
+              f"seed {plan.seed}):")
+        print(f"  {'k_G [1/s]':>9s} {'checks':>7s} {'max|e|':>7s} {'pair':>6s} {'lead':>6s} {'F':>5s}  spec")
+        for c in sweep:
+            print(f"  {c['k_G']:9g} {c['checks_met']:7d} {_cell(c['max_abs_edge_error_after_settle_m'], '{:.3f}'):>7s}"
+                  f" {c['min_pair_distance_m']:6.3f} {_cell(c['leader_tracking_rms_m'], '{:.3f}'):>6s}"
+                  f" {c['max_thrust_n']:5.1f}  {'PASSED' if c['passed'] else 'FAILED'}")
+        print(f"  best: k_G = {k_g:g}")
+        report["sweep"] = [{k: v for k, v in c.items() if k != "series"} for c in sweep]
+    report["k_G"] = k_g
+
+    def overrides(law: str) -> dict:
+        o = _merge(plan.laws[law], extra)
+        return _merge(o, {"controller": {"gains": {"k_G": k_g}}}) if law == "gradient" else o
+
+    cells = [(m, law) for m in missions for law in laws]
+    print(f"flying {len(missions)} missions x {len(laws)} laws (+ {ns.runs} Monte Carlo runs each), {jobs} worker(s)",
+          file=sys.stderr, flush=True)
+    results = _run_all([(plan, m, overrides(law), ns.runs) for m, law in cells], jobs)
+    by_mission: dict[str, dict] = {}
+    for (m, law), res in zip(cells, results):
+        by_mission.setdefault(m, {})[law] = res
+    for m in missions:
+        row = plan.missions[m]
+        sc = plan.scenario(m, _merge(plan.laws[laws[0]], extra))
+        print(f"\nmission {m} (suite row {row['row']}{', base ' + row['base'] if row.get('base') else ''}: "
+              f"{sc.n} vehicles, {sc.trajectory.kind}, {sc.duration:g} s, seed {plan.seed})")
+        print("\n".join(mission_table(m, by_mission[m], ns.runs)))
+        print("\n".join(verdict(by_mission[m], ns.runs)))
+        if not ns.no_figures:
+            write_figure(m, by_mission[m], out / f"compare_{m}.png")
+        report["missions"][m] = {law: {k: v for k, v in c.items() if k != "series"} for law, c in by_mission[m].items()}
+    if not ns.no_continuous and plan.continuous:
+        first = missions[0]
+        names = list(plan.continuous)
+        print(f"\nthe paper's law in continuous time and at vehicle rates ({first}, {plan.continuous_duration:g} s)",
+              file=sys.stderr, flush=True)
+        work = [(plan, first, _merge(plan.continuous[n], {"duration_s": plan.continuous_duration}), 0) for n in names]
+        rows = _run_all(work, jobs)
+        print(f"\nthe paper's law (eqs. 10-17) on {first}, {plan.continuous_duration:g} s:")
+        print(f"  {'':40s} {'funnel':>7s} {'vel':>6s} {'max|e|':>7s} {'pair':>6s} {'at':>6s} {'lead':>6s} {'F':>7s}"
+              f" {'sat%':>5s}  spec")
+        for n, c in zip(names, rows):
+            print(f"  {n:40s} {c['funnel_violations']:7d} {c['velocity_funnel_violations']:6d}"
+                  f" {_cell(c['max_abs_edge_error_after_settle_m'], '{:.3f}'):>7s} {c['min_pair_distance_m']:6.3f}"
+                  f" {c['closest_pair_at_s']:6.1f} {_cell(c['leader_tracking_rms_m'], '{:.3f}'):>6s}"
+                  f" {c['max_thrust_n']:7.1f} {c['saturated_percent']:5.1f}  {'PASSED' if c['passed'] else 'FAILED'}")
+        report["continuous"] = {n: {k: v for k, v in c.items() if k != "series"} for n, c in zip(names, rows)}
+    wall = time.perf_counter() - t0
+    report["wall_time_s"] = wall
+    write_json(report, out / "compare.json")
+    print(f"\ncompare: {len(missions)} missions x {len(laws)} laws in {wall:.0f} s wall time; wrote "
+          f"{out / 'compare.json'}" + ("" if ns.no_figures else " and a figure per mission"))
+    if ns.json:
+        print(json_line(report))
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
