@@ -118,7 +118,8 @@ def _fly(args: tuple) -> dict:
 
     sc = plan.scenario(mission, overrides)
     t0 = time.perf_counter()
-    m, rec = run_study(sc)
+    with np.errstate(all="ignore"):             # a law that diverges overflows the plant; the table says so
+        m, rec = run_study(sc)
     out = {key: m[key] for key in ("funnel_violations", "velocity_funnel_violations",
                                    "max_abs_edge_error_after_settle_m", "min_pair_distance_m",
                                    "leader_tracking_rms_m", "max_thrust_n", "first_violation_s")}
@@ -130,7 +131,8 @@ def _fly(args: tuple) -> dict:
     out["closest_pair_at_s"] = float(rec.t[int(np.argmin(out["series"]["closest"]))])
     if runs:
         mc_sc = plan.scenario(mission, _merge(overrides, {"initial": {"position_jitter_m": JITTER_M}}))
-        _, table = run_montecarlo(mc_sc, runs, 1000 * plan.seed + 1, PERTURBATION)
+        with np.errstate(all="ignore"):
+            _, table = run_montecarlo(mc_sc, runs, 1000 * plan.seed + 1, PERTURBATION)
         out["mc_passed"], out["mc_runs"] = int(table["passed"].sum()), runs
     out["wall_time_s"] = time.perf_counter() - t0
     return out
@@ -220,6 +222,7 @@ def write_figure(mission: str, cells: dict[str, dict], path: Path) -> Path:
         ax = axes[1, k]
         ax.plot(s["t"], s["closest"], lw=0.9)
         ax.axhline(cells[law]["safety_m"], color="r", lw=0.8, ls="--", label="safety distance")
+        ax.set_ylim(0.0, 1.1 * max(float(np.max(s["closest"])), cells[law]["safety_m"]))
         ax.set_title(f"{law}: closest pair (every pair)")
         ax.set_xlabel("t [s]")
         ax.set_ylabel("distance [m]")
