@@ -275,13 +275,6 @@ class Mission:
             self.ex.add_node(self.recorder)
         py = sys.executable
         ros = ["--ros-args", "--params-file", str(self.params_file)]
-        if opts.foxglove_port is not None:
-            from auv_sim.ros.foxglove import write_layout
-            layout = write_layout(sc, self.out / "foxglove_layout.json")
-            fleet.start("foxglove", [py, "-m", "auv_sim.foxglove", "--port", str(opts.foxglove_port),
-                                     "--domain-id", str(self.domain), "--discovery", opts.discovery])
-            self.say(f"Foxglove bridge: ws://localhost:{opts.foxglove_port} (log: {self.out / 'foxglove.log'}); "
-                     f"layout for this fleet: {layout}")
         if opts.one_process:
             fleet.start("controllers", [py, "-m", "auv_formation.fleet", "--vehicles",
                                         *[f"auv{i}" for i in range(sc.n)], *ros])
@@ -300,6 +293,15 @@ class Mission:
         self.say(f"started {sc.n} controllers and the simulator (logs in {self.out})")
         self._wait(lambda: bool(self.monitor.sim_status), 90.0, "the simulator did not start within 90 s (see simulator.log)")
         self.say("graph connected; flying the mission")
+        if opts.foxglove_port is not None:
+            # Attached once the mission flies, as a viewer would be: a subscriber of the ground truth before
+            # the start could stand in for the monitor the simulator waits for.
+            from auv_sim.ros.foxglove import write_layout
+            layout = write_layout(sc, self.out / "foxglove_layout.json")
+            fleet.start("foxglove", [py, "-m", "auv_sim.foxglove", "--port", str(opts.foxglove_port),
+                                     "--domain-id", str(self.domain), "--discovery", opts.discovery])
+            self.say(f"Foxglove bridge: ws://localhost:{opts.foxglove_port} (log: {self.out / 'foxglove.log'}); "
+                     f"layout for this fleet: {layout}")
 
     def _wait(self, condition, timeout_s: float, failure: str) -> None:
         deadline = time.monotonic() + timeout_s

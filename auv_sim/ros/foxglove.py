@@ -8,6 +8,8 @@ are not on PyPI).
 Every topic of the ROS graph (or those of ``--topics``) becomes a channel of a Foxglove WebSocket server
 (the ``foxglove-sdk`` package): the publishers' CDR bytes as they are, with the type's ``ros2msg`` schema
 (the Jazzy definitions of rosbags' type store), so Foxglove decodes them as it decodes ``foxglove_bridge``.
+As ``foxglove_bridge`` does, a topic is subscribed only while a client watches it: an idle bridge costs the
+system nothing but ``/clock``.
 Message times are sim time when the system publishes ``/clock``: the latest one (also broadcast as the
 server's time; what arrives before the first is not forwarded, so one session never mixes two time
 bases), otherwise the wall clock. A ``diagnostic_msgs/DiagnosticArray`` topic is also offered as
@@ -84,17 +86,38 @@ def diagnostic_values(msg) -> dict:
     return {st.name: nest(st.values) for st in msg.status}
 
 
-class FoxgloveBridge:
-    """An rclpy node's subscriptions forwarded to foxglove-sdk channels of one WebSocket server.
+class ClientDemand:
+    """A foxglove-sdk ``ServerListener``: which channels clients subscribe to, queued for the ROS side.
 
-    ``server`` comes from :func:`foxglove.start_server` with ``context``; :meth:`discover` (on a timer)
-    subscribes to new topics.
+    The server calls it from its own threads; the bridge drains the queue on its executor's thread.
     """
 
-    def __init__(self, node, server, context, only: set[str] | None = None, exclude: tuple[str, ...] = ()) -> None:
+    def __init__(self) -> None:
+        import queue
+
+        self.changes: "queue.SimpleQueue[tuple[str, int]]" = queue.SimpleQueue()
+
+    def on_subscribe(self, client, channel) -> None:
+        self.changes.put((channel.topic, +1))
+
+    def on_unsubscribe(self, client, channel) -> None:
+        self.changes.put((channel.topic, -1))
+
+
+class FoxgloveBridge:
+    """ROS topics offered as foxglove-sdk channels of one WebSocket server, forwarded while a client watches.
+
+    ``server`` comes from :func:`foxglove.start_server` with ``context`` and ``demand`` as its listener.
+    :meth:`discover` (on a timer) advertises new topics; a topic's ROS subscription exists only while a
+    client subscribes to it (or to its ``/values``), as ``foxglove_bridge`` does, so an idle bridge costs the
+    system nothing but ``/clock`` (always subscribed: the server's time).
+    """
+
+    def __init__(self, node, server, context, demand: ClientDemand, only: set[str] | None = None,
+                 exclude: tuple[str, ...] = ()) -> None:
         from rclpy.clock import Clock, ClockType
 
-        self.node, self.server, self.context = node, server, context
+        self.node, self.server, self.context, self.demand = node, server, context, demand
         self.only, self.exclude = only, set(exclude)
         self.sim_ns: int | None = None
         self.clock_published = False
@@ -103,10 +126,14 @@ class FoxgloveBridge:
         self.forwarded: dict[str, int] = {}
         self.skipped: dict[str, str] = {}
         self._channels: dict = {}
+        self._types: dict = {}
         self._subs: dict = {}
+        self._watchers: dict[str, int] = {}
         self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.discover()
-        node.create_timer(0.5, self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        node.create_timer(0.5, self.discover, clock=steady)
+        node.create_timer(0.05, self.follow_demand, clock=steady)
 
     def log_ns(self) -> int:
         return self.sim_ns if self.sim_ns is not None else self._wall.now().nanoseconds
@@ -115,20 +142,35 @@ class FoxgloveBridge:
         me = self.node.get_name()
         found = sorted(self.node.get_topic_names_and_types(), key=lambda tt: tt[0] != "/clock")   # /clock first
         for topic, types in found:
-            if topic in self._subs or topic in self.skipped or topic in self.exclude or not types:
+            if topic in self._channels or topic in self.skipped or topic in self.exclude or not types:
                 continue
             if self.only is not None and topic not in self.only and topic != "/clock":   # /clock: the time
                 continue
             if all(e.node_name == me for e in self.node.get_publishers_info_by_topic(topic)):
                 continue                      # nobody publishes it (yet): look again later
+            self._offer(topic, types[0])
             if topic == "/clock":
                 self.clock_published = True
-            self._bridge(topic, types[0])
+                self._subscribe("/clock")
 
-    def _bridge(self, topic: str, msgtype: str) -> None:
+    def follow_demand(self) -> None:
+        """Subscribe to a topic when its first client arrives, unsubscribe when its last one leaves."""
+        while not self.demand.changes.empty():
+            channel, change = self.demand.changes.get()
+            topic = channel[:-len(VALUES_SUFFIX)] if channel.endswith(VALUES_SUFFIX) and \
+                channel[:-len(VALUES_SUFFIX)] in self._channels else channel
+            if topic not in self._channels or topic == "/clock":
+                continue
+            count = self._watchers[topic] = max(self._watchers.get(topic, 0) + change, 0)
+            if count and topic not in self._subs:
+                self._subscribe(topic)
+            elif not count and topic in self._subs:
+                self.node.destroy_subscription(self._subs.pop(topic))
+
+    def _offer(self, topic: str, msgtype: str) -> None:
         import foxglove
 
-        from auv_sim.ros.record import _message_class, subscription_qos
+        from auv_sim.ros.record import _message_class
 
         cls, schema = _message_class(msgtype), ros2msg_schema(msgtype)
         if cls is None or schema is None:
@@ -142,19 +184,26 @@ class FoxgloveBridge:
             values = foxglove.Channel(topic + VALUES_SUFFIX, schema={"type": "object"}, message_encoding="json",
                                       context=self.context)
         self._channels[topic] = (channel, values)
+        self._types[topic] = cls
         self.forwarded[topic] = 0
+
+    def _subscribe(self, topic: str) -> None:
+        from auv_sim.ros.record import subscription_qos
+
+        cls = self._types[topic]
         self._subs[topic] = self.node.create_subscription(cls, topic, self._callback(topic, cls),
                                                           subscription_qos(self.node, topic), raw=True)
 
     def _callback(self, topic: str, cls):
         from rclpy.serialization import deserialize_message
 
+        from auv_formation.ros.messages import to_ns
+
         channel, values = self._channels[topic]
         is_clock = topic == "/clock"
 
         def cb(data: bytes) -> None:
             if is_clock:
-                from auv_formation.ros.messages import to_ns
                 self.sim_ns = to_ns(deserialize_message(data, cls).clock)
                 self.server.broadcast_time(self.sim_ns)
             elif self.clock_published and self.sim_ns is None:
@@ -162,7 +211,7 @@ class FoxgloveBridge:
                 return
             stamp = self.log_ns()
             channel.log(data, log_time=stamp)
-            if values is not None:
+            if values is not None and values.has_sinks():
                 values.log(diagnostic_values(deserialize_message(data, cls)), log_time=stamp)
             self.forwarded[topic] += 1
         return cb
@@ -260,9 +309,11 @@ def _run(ns) -> int:
     domain = ns.domain_id if ns.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = ns.discovery.upper()
     fctx = foxglove.Context()
+    demand = ClientDemand()
     try:
         server = foxglove.start_server(name="auv_sim.foxglove", host=ns.host, port=ns.port, context=fctx,
-                                       capabilities=[foxglove.Capability.Time], supported_encodings=["cdr", "json"])
+                                       capabilities=[foxglove.Capability.Time], supported_encodings=["cdr", "json"],
+                                       server_listener=demand)
     except Exception as exc:
         raise ConfigError(f"--host {ns.host} --port {ns.port}: cannot listen there ({exc}); "
                           f"choose another port, or 0 for any free one") from None
@@ -279,7 +330,7 @@ def _run(ns) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     try:
-        bridge = FoxgloveBridge(node, server, fctx, set(ns.topics) if ns.topics else None, tuple(ns.exclude))
+        bridge = FoxgloveBridge(node, server, fctx, demand, set(ns.topics) if ns.topics else None, tuple(ns.exclude))
         print(f"Foxglove bridge on ws://{ns.host}:{server.port} for ROS domain {domain} (discovery {ns.discovery}); "
               f"in Foxglove: Open connection, Foxglove WebSocket, ws://{'localhost' if ns.host == '127.0.0.1' else ns.host}"
               f":{server.port}; layout: config/foxglove_layout.json", flush=True)
@@ -289,7 +340,7 @@ def _run(ns) -> int:
             spin_until(ex, lambda: bool(stop), min(1.0, max(end - time.monotonic(), 0.0)))
             if len(bridge.forwarded) != reported:
                 reported = len(bridge.forwarded)
-                print(f"bridging {reported} topics", flush=True)
+                print(f"offering {reported} topics", flush=True)
         print(f"forwarded {sum(bridge.forwarded.values())} messages on {len(bridge.forwarded)} topics", flush=True)
         return EXIT_OK
     finally:

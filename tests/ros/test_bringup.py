@@ -98,14 +98,35 @@ def test_two_bringups_at_once_do_not_see_each_other(tmp_path):
     assert ma["samples"] == mb["samples"] == 8 * 25 + 1
 
 
-def test_realtime_mode_keeps_sim_time_with_the_wall_clock(tmp_path):
-    p = bringup("--out", str(tmp_path / "rt"), "--duration", "10", "--realtime", "--rate", "1.0")
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_realtime_mode_keeps_sim_time_with_the_wall_clock_and_foxglove_bridges_it_live(tmp_path):
+    # The controllers in one process: on a 2-core machine with a CPU hog beside it, seven real-time
+    # processes miss their deadlines (measured: commands 0.4 s late at p99, 3 of 6 missions left a funnel;
+    # docs/ros.md), one fleet process does not (p99 0.1 s, 6 of 6).
+    port = free_port()
+    p = bringup("--out", str(tmp_path / "rt"), "--duration", "10", "--realtime", "--rate", "1.0", "--one-process",
+                "--foxglove", str(port))
     out, err = p.communicate(timeout=300)
     assert p.returncode in (0, 1), err + out
     m = json.loads((tmp_path / "rt" / "metrics.json").read_text())
     assert m["mode"] == "realtime"
     assert abs(m["sim_realtime_factor"] / 1.0 - 1.0) < 0.02
     assert m["funnel_violations"] == 0
+    # The bridge ran beside the mission, on this port, and forwarded the fleet's topics.
+    assert f"Foxglove bridge: ws://localhost:{port}" in out
+    log = (tmp_path / "rt" / "foxglove.log").read_text()
+    assert f"Foxglove bridge on ws://127.0.0.1:{port}" in log
+    forwarded = [line for line in log.splitlines() if line.startswith("forwarded ")]
+    assert forwarded and int(forwarded[-1].split()[1]) > 0, log          # /clock at least (no client watched)
+    layout = json.loads((tmp_path / "rt" / "foxglove_layout.json").read_text())
+    assert "Plot!auv1" in layout["configById"]
 
 
 def test_ctrl_c_stops_every_process_it_started(tmp_path):
