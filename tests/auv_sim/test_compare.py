@@ -55,3 +55,16 @@ def test_bad_input_gets_one_line_naming_it_and_the_choices_and_exit_2(argv, mess
     assert compare.main(argv + ["--out", str(tmp_path / "x")]) == 2
     assert capsys.readouterr().err.strip().splitlines() == [message]
     assert not (tmp_path / "x").exists()                  # nothing written for bad input
+
+
+@pytest.mark.parametrize("value, message", [
+    ("controller.law=pid", "error: controller.law: 'pid' is not one of 'ppc', 'paper', 'gradient'"),
+    ("controller.gains.k_G=3", "error: controller.gains.k_G = 3: controller.law = ppc does not use it (laws that "
+                               "do: gradient); drop it, or choose one of those laws"),
+])
+def test_an_unknown_law_or_another_laws_gain_on_the_command_line_gets_one_line_and_exit_2(value, message, tmp_path,
+                                                                                           capsys):
+    from auv_sim import study
+
+    assert study.main(["--set", value, "--out", str(tmp_path / "x"), "--no-figures"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [message]

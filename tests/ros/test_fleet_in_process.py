@@ -7,6 +7,7 @@ import time
 import numpy as np
 import pytest
 import yaml
+from nav_msgs.msg import Odometry
 
 from auv_formation.ros.controller import FormationControllerNode
 from auv_sim.ros.live import MonitorNode
@@ -37,7 +38,10 @@ def test_whole_fleet_in_one_process_meets_the_specification_and_matches_the_stud
         tools = {args[0]: subprocess.Popen([sys.executable, "-m", "auv_sim.topic", *args, "--domain-id", str(domain),
                                             "--wait", "8"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                  for args in (("list", "-t"), ("info", "-v", "/auv1/ground_truth"),
-                              ("echo", "/auv1/ground_truth", "--once", "--timeout", "120"))}
+                              ("echo", "/auv1/ground_truth", "--once", "--timeout", "120"),
+                              ("hz", "/auv1/ground_truth", "--duration", "3"))}
+        arrivals = []                           # the same topic's arrival times, seen from inside the process
+        mon.create_subscription(Odometry, "/auv1/ground_truth", lambda _m: arrivals.append(time.monotonic()), 10)
         t0 = time.monotonic()
         run_lockstep(ex, sim)
         wall = time.monotonic() - t0
@@ -59,6 +63,10 @@ def test_whole_fleet_in_one_process_meets_the_specification_and_matches_the_stud
     k = int(np.argmin(np.abs(rec.t - t)))
     assert abs(rec.t[k] - t) < 1e-6
     assert [got["pose"]["pose"]["position"][c] for c in "xyz"] == pytest.approx(rec.position[k, 1], abs=1e-12)
+    # Lockstep has no fixed rate: hz's 3 s window must lie within the range of rates the fleet actually ran at.
+    rate = float(printed["hz"][0].split("average rate:")[1].split()[0])
+    per_s = np.diff(np.searchsorted(arrivals, np.arange(arrivals[0], arrivals[-1], 1.0)))
+    assert per_s.min() * 0.9 <= rate <= per_s.max() * 1.1, (rate, per_s)
     assert m["funnel_violations"] == 0
     assert m["max_abs_edge_error_after_settle_m"] < 0.1
     assert m["min_pair_distance_m"] > 0.4
