@@ -165,7 +165,8 @@ class MeasurementConditioner:
         (..., n) per vehicle with ``per_half_edge=False``."""
         rows = self.owner if per_half_edge else slice(None)
         t_imu = self.t_imu[..., rows]
-        dt = np.where(np.isfinite(t_imu), stamp - t_imu, 0.0)
+        with np.errstate(invalid="ignore"):       # (rows without an IMU sample yet are masked out)
+            dt = np.where(np.isfinite(t_imu), stamp - t_imu, 0.0)
         return self.heading[..., rows] + self.nu[..., rows, 3] * _clip(dt, -1.0, 1.0)
 
     def _own_velocity(self, heading: np.ndarray | None = None) -> np.ndarray:
