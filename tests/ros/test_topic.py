@@ -64,7 +64,9 @@ def test_list_info_echo_and_hz_show_what_the_publisher_publishes(talker):
     r = topic(talker, "echo", "/auv1/usbl", "--count", "3", "--field", "point.y")
     ys = [float(x) for x in r.stdout.split("---") if x.strip()]
     assert len(ys) == 3 and ys[1] - ys[0] == 1.0 and ys[2] - ys[1] == 1.0
-    r = topic(talker, "hz", "/auv1/usbl", "--duration", "4")
+    # 10 s: a starved talker's rclpy timer catches up in bursts (next call = last call + period); a burst at
+    # the window's edge moved a 4 s average by 8 % beside a CPU hog (measured: 21.68 Hz).
+    r = topic(talker, "hz", "/auv1/usbl", "--duration", "10")
     assert r.returncode == 0, r.stderr
     rate = float(r.stdout.split("average rate:")[1].split()[0])
     assert rate == pytest.approx(20.0, rel=0.05)
