@@ -49,8 +49,14 @@ def write_json(obj: dict, path: str | Path) -> Path:
     return path
 
 
-RUN_OUTPUTS = ("metrics.json", "suite.json", "summary.json", "envelope.json", "pids.json")
+RUN_OUTPUTS = ("metrics.json", "suite.json", "summary.json", "envelope.json", "compare.json", "pids.json")
 """Files that mark a folder as holding a run already (see :func:`run_folder`)."""
+
+
+def out_help(name: str) -> str:
+    """The ``--out`` help of a command whose runs :func:`run_folder` names ``name``."""
+    return (f"output directory, refused if it holds a previous run (default: a fresh out/{name}-<time>, linked "
+            f"from out/{name}-latest)")
 
 
 def run_folder(requested: str | None, name: str, root: str | Path = "out") -> Path:

@@ -31,7 +31,7 @@ import numpy as np
 
 from auv_formation.config import Section, load_yaml
 from auv_formation.errors import ConfigError
-from auv_sim.cli import EXIT_OK, json_line, run_folder, run_main, write_json
+from auv_sim.cli import EXIT_OK, json_line, out_help, run_folder, run_main, write_json
 from auv_sim.scenario import REPO, Scenario, _merge, load_scenario
 
 COMPARE_CONFIG = REPO / "config" / "compare.yaml"
@@ -252,8 +252,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, help="fly every mission this long [s] (default: each one's)")
     parser.add_argument("--no-continuous", action="store_true", help="skip the paper's law in continuous time")
     parser.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
-    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/compare-<time>, linked "
-                                         "from out/compare-latest)")
+    parser.add_argument("--out", help=out_help("compare"))
     parser.add_argument("--json", action="store_true", help="print compare.json's content (without series) last")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     ns = parser.parse_args(args)

@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from auv_sim.cli import EXIT_OK, parse_sets, run_folder, run_main, write_json
+from auv_sim.cli import EXIT_OK, parse_sets, out_help, run_folder, run_main, write_json
 from auv_sim.engine import Simulation
 from auv_sim.scenario import _merge, load_scenario
 
@@ -72,8 +72,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--realistic", action="store_true", help="add 5 %% dropout and 20 ms latency")
     parser.add_argument("--config", help="scenario YAML (default: config/seabed_scan.yaml)")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field (repeatable)")
-    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/envelope-<time>, linked "
-                                         "from out/envelope-latest)")
+    parser.add_argument("--out", help=out_help("envelope"))
     ns = parser.parse_args(args)
 
     def body() -> int:

@@ -18,9 +18,9 @@ Every run draws, from its own seed:
 * the config's sensor model (ideal by default; ``--set sensors.relative.noise=0.01``
   and the like add noise, see docs/robustness.md).
 
-All runs advance as one array (``Simulation(runs=N)``). Writes into ``--out``
-(default a fresh ``out/montecarlo-<time>``, linked from ``out/montecarlo-latest``): ``runs.csv`` (one row per run), ``summary.json``
-and ``montecarlo.png``; exits 0 when every run meets the whole specification
+All runs advance as one array (``Simulation(runs=N)``). Writes into ``--out`` (default a fresh
+``out/montecarlo-<time>``, linked from ``out/montecarlo-latest``): ``runs.csv`` (one row per run),
+``summary.json`` and ``montecarlo.png``; exits 0 when every run meets the whole specification
 (:func:`auv_sim.metrics.check_spec`), 1 otherwise, 2 for a bad config.
 """
 
@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from auv_formation.errors import ConfigError
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_folder, run_main, write_json
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, out_help, run_folder, run_main, write_json
 from auv_sim.engine import BatchMetrics, Simulation
 from auv_sim.scenario import Scenario, load_scenario
 
@@ -176,8 +176,7 @@ def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.montecarlo", description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=200, help="number of runs (default 200)")
     parser.add_argument("--seed", type=int, default=1, help="base seed; run k uses seed + 1000 k (default 1)")
-    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/montecarlo-<time>, linked "
-                                         "from out/montecarlo-latest)")
+    parser.add_argument("--out", help=out_help("montecarlo"))
     parser.add_argument("--config", help="scenario YAML (default: config/seabed_scan.yaml)")
     parser.add_argument("--perturbation", type=float, default=0.3,
                         help="each plant coefficient scaled by up to +-this fraction (default 0.3)")

@@ -3,9 +3,9 @@
     python -m auv_sim.study [--config F] [--out DIR] [--json] [--no-figures] [--set KEY=VALUE ...]
 
 Flies the scenario of ``config/seabed_scan.yaml`` (or ``--config``), writes
-``metrics.json`` and the paper's figures into ``--out`` (default
-a fresh ``out/<scenario>-<time>``, linked from ``out/<scenario>-latest``), prints a summary and exits 0 when the paper's
-specification holds, 1 when it does not, 2 for a bad config.
+``metrics.json`` and the paper's figures into ``--out`` (default a fresh
+``out/<scenario>-<time>``, linked from ``out/<scenario>-latest``), prints a summary and exits 0 when
+the paper's specification holds, 1 when it does not, 2 for a bad config.
 ``--set controller.gains.k_I=0`` overrides any config field (repeatable).
 """
 
@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from auv_sim.cli import finish_report, parse_sets, run_folder, run_main
+from auv_sim.cli import finish_report, parse_sets, out_help, run_folder, run_main
 from auv_sim.engine import Simulation
 from auv_sim.metrics import compute_metrics
 from auv_sim.scenario import Scenario, load_scenario
@@ -35,8 +35,7 @@ def run_study(sc: Scenario) -> tuple[dict, object]:
 def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.study", description=__doc__.split("\n")[0])
     parser.add_argument("--config", help="scenario YAML (default: config/seabed_scan.yaml)")
-    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/<scenario>-<time>, "
-                                         "linked from out/<scenario>-latest)")
+    parser.add_argument("--out", help=out_help("<scenario>"))
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON on the last line")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE",

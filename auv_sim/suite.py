@@ -9,9 +9,9 @@ shared gain rule; ``--set`` applies to every row (e.g. ``--set controller.gains.
 per row, how many seeds meet each check of the specification (:func:`auv_sim.metrics.checks_of`) and
 the worst value over the seeds of the headline metrics (``late``: the schedule delay at the end [s]);
 under it, how much every failed check missed.
-Writes ``suite.json`` and ``suite.png`` into ``--out`` (default a fresh ``out/suite-<time>``, linked from ``out/suite-latest``) and exits 0 only when
-every row passes for every seed, 1 otherwise, 2 for bad input (an unknown row, a config a row cannot
-fly).
+Writes ``suite.json`` and ``suite.png`` into ``--out`` (default a fresh ``out/suite-<time>``, linked from
+``out/suite-latest``) and exits 0 only when every row passes for every seed, 1 otherwise, 2 for bad input
+(an unknown row, a config a row cannot fly).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import numpy as np
 
 from auv_formation.config import Section, load_yaml
 from auv_formation.errors import ConfigError
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_folder, run_main, write_json
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, out_help, run_folder, run_main, write_json
 from auv_sim.metrics import Spec, check_spec, checks_of
 from auv_sim.scenario import REPO, Scenario, _merge, load_scenario
 
@@ -195,8 +195,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--seeds", help="comma-separated seeds (default: the suite file's)")
     parser.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field in every row")
-    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/suite-<time>, linked "
-                                         "from out/suite-latest)")
+    parser.add_argument("--out", help=out_help("suite"))
     parser.add_argument("--json", action="store_true", help="print suite.json's content on the last line")
     parser.add_argument("--no-figure", action="store_true", help="skip suite.png")
     ns = parser.parse_args(args)

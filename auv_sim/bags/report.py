@@ -21,7 +21,7 @@ import yaml
 
 from auv_formation.errors import BagError
 from auv_sim.bags.io import deserialize, messages, open_bag
-from auv_sim.cli import finish_report, run_folder, run_main
+from auv_sim.cli import finish_report, out_help, run_folder, run_main
 from auv_sim.metrics import Spec, compute_metrics
 from auv_sim.monitor import RecordBuilder, odometry_fields, status_values, vehicle_of
 
@@ -95,8 +95,7 @@ def report(bag: str | Path, settle_time: float | None = None) -> tuple[dict, obj
 def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.report", description=__doc__.split("\n")[0])
     parser.add_argument("bag", help="rosbag2 bag folder (metadata.yaml + .mcap)")
-    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/<bag name>-report-<time>, "
-                                         "linked from out/<bag name>-report-latest)")
+    parser.add_argument("--out", help=out_help("<bag name>-report"))
     parser.add_argument("--settle-time", type=float, help="steady-state window start [s] (default: from the bag, else 25)")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON on the last line")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

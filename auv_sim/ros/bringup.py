@@ -11,9 +11,9 @@ for every vehicle as separate processes, waits until the graph is connected,
 flies the mission (lockstep by default: deterministic, as fast as the
 machine allows; ``--realtime`` paces it by the wall clock), shows progress,
 records every topic into a Jazzy rosbag2 MCAP bag (``bags/<scenario>-<date>-<time>``,
-``--no-bag`` to skip), writes ``metrics.json`` and the study's figures into ``--out`` (default
-a fresh ``out/<scenario>-ros-<time>``, linked from ``out/<scenario>-ros-latest``), prints a summary and exits 0 when the paper's
-specification holds, 1 when it fails or a node dies, 2 for bad input.
+``--no-bag`` to skip), writes ``metrics.json`` and the study's figures into ``--out`` (default a
+fresh ``out/<scenario>-ros-<time>``, linked from ``out/<scenario>-ros-latest``), prints a summary and
+exits 0 when the paper's specification holds, 1 when it fails or a node dies, 2 for bad input.
 Ctrl-C (or SIGTERM) stops every process it started; children also die with it
 if it is killed outright (PR_SET_PDEATHSIG).
 """
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from auv_formation.errors import ConfigError, FormationError
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, run_folder, run_main, write_json
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, out_help, run_folder, run_main, write_json
 from auv_sim.ros.params import dump, ros_parameters
 from auv_sim.ros.procs import die_with_parent
 from auv_sim.scenario import Scenario, load_scenario
@@ -533,8 +533,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, help="mission length [s] (default: the scenario's)")
     parser.add_argument("--realtime", action="store_true", help="pace by the wall clock instead of lockstep")
     parser.add_argument("--rate", type=float, default=1.0, help="real-time factor with --realtime (default 1)")
-    parser.add_argument("--out", help="output directory, new or empty (default: a fresh out/<scenario>-ros-<time>, "
-                                         "linked from out/<scenario>-ros-latest)")
+    parser.add_argument("--out", help=out_help("<scenario>-ros"))
     parser.add_argument("--domain-id", type=int, help="ROS domain id (default: a free one)")
     parser.add_argument("--discovery", choices=("localhost", "subnet"), default="localhost",
                         help="ROS_AUTOMATIC_DISCOVERY_RANGE for the nodes (default localhost: nothing leaves the host; "

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from auv_formation.errors import ConfigError
-from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE, run_folder
+from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE, out_help, run_folder
 from auv_sim.ros.procs import die_with_parent
 from auv_sim.scenario import REPO
 
@@ -81,8 +81,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=35.0, help="mission length [s] (default 35)")
     parser.add_argument("--crash-at", type=float, default=12.0, help="mission time of the crash [s] (default 12)")
     parser.add_argument("--timeout", type=float, default=300.0, help="wall seconds before a run counts as hung")
-    parser.add_argument("--out", help="one folder per run under this, new or empty (default: a fresh out/soak-<time>, "
-                                         "linked from out/soak-latest)")
+    parser.add_argument("--out", help="one folder per run under this; " + out_help("soak"))
     ns = parser.parse_args(args)
     for name, value, low in (("--runs", ns.runs, 1), ("--hog", ns.hog, 0)):
         if value < low:

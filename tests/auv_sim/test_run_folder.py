@@ -4,7 +4,7 @@ import pytest
 
 from auv_formation.errors import ConfigError
 from auv_sim import study
-from auv_sim.cli import run_folder
+from auv_sim.cli import RUN_OUTPUTS, run_folder
 
 
 def test_each_default_run_gets_a_fresh_folder_and_latest_points_at_the_newest(tmp_path):
@@ -32,3 +32,10 @@ def test_the_study_refuses_a_used_out_folder_with_one_line_and_exit_2(tmp_path, 
     assert study.main(["--out", str(tmp_path), "--set", "duration_s=1", "--no-figures"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"error: --out {tmp_path}: holds a previous run already")
+
+
+@pytest.mark.parametrize("marker", RUN_OUTPUTS)
+def test_every_commands_result_file_marks_a_folder_as_holding_a_run(tmp_path, marker):
+    (tmp_path / marker).write_text("{}")
+    with pytest.raises(ConfigError, match=rf"holds a previous run already \({marker}\)"):
+        run_folder(str(tmp_path), "x")
