@@ -74,16 +74,18 @@ class Plan:
     continuous_duration: float
     seed: int
     suite: object
+    source: Path
+    """The comparison file (a mission's ``base`` is relative to its folder)."""
 
     def scenario(self, mission: str, overrides: dict) -> Scenario:
         m = self.missions[mission]
         base = m.get("base")
         row = self.suite.rows[m["row"]] or {}
-        path = COMPARE_CONFIG.parent / base if base else self.suite.base
+        path = self.source.parent / base if base else self.suite.base
         try:
             return load_scenario(path, _merge(_merge(row, {"seed": self.seed}), overrides))
         except ConfigError as exc:
-            raise ConfigError(f"{COMPARE_CONFIG.name}: mission {mission}: {exc}") from None
+            raise ConfigError(f"{self.source.name}: mission {mission}: {exc}") from None
 
 
 def load_plan(path: str | Path | None = None) -> Plan:
@@ -107,7 +109,7 @@ def load_plan(path: str | Path | None = None) -> Plan:
     rows = {k: dict(v or {}) for k, v in (cont.raw("rows", {}) or {}).items()}
     cont.close()
     top.close()
-    return Plan(missions, laws, sweep, rows, duration, seed, suite)
+    return Plan(missions, laws, sweep, rows, duration, seed, suite, path)
 
 
 def _fly(args: tuple) -> dict:
@@ -140,14 +142,14 @@ def _fly(args: tuple) -> dict:
 
 def series(rec) -> dict:
     """What the figures draw: the worst edge's error and funnel, and the closest pair over time."""
-    p = rec.position[..., :rec.dims]
-    edges = np.array(rec.edges)
-    e = np.linalg.norm(p[:, edges[:, 0]] - p[:, edges[:, 1]], axis=-1) - rec.d_star
+    from auv_sim.metrics import pair_index
+
+    e = rec.edge_errors()
     worst = int(np.argmax(np.max(np.abs(e) / np.fmin(rec.rho_lo, rec.rho_hi), axis=0)))
-    iu = np.triu_indices(p.shape[1], 1)
-    gaps = np.linalg.norm(p[:, :, None, :] - p[:, None, :, :], axis=-1)[:, iu[0], iu[1]]
-    return {"t": rec.t, "edge": tuple(int(v) for v in edges[worst]), "e": e[:, worst],
-            "rho_lo": rec.rho_lo[:, worst], "rho_hi": rec.rho_hi[:, worst], "closest": gaps.min(axis=1)}
+    p, P = rec.position[..., :rec.dims], pair_index(rec.n)
+    closest = np.linalg.norm(p[:, P[:, 0]] - p[:, P[:, 1]], axis=-1).min(axis=1)
+    return {"t": rec.t, "edge": tuple(int(v) for v in rec.edges[worst]), "e": e[:, worst],
+            "rho_lo": rec.rho_lo[:, worst], "rho_hi": rec.rho_hi[:, worst], "closest": closest}
 
 
 def best_k_g(sweep: list[dict]) -> float:
