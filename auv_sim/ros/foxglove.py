@@ -126,6 +126,8 @@ class FoxgloveBridge:
         self.forwarded: dict[str, int] = {}
         self.skipped: dict[str, str] = {}
         self._channels: dict = {}
+        self._source: dict[str, str] = {}
+        """Channel topic -> the ROS topic it is fed from (``<topic>/values`` -> ``<topic>``)."""
         self._types: dict = {}
         self._subs: dict = {}
         self._watchers: dict[str, int] = {}
@@ -157,9 +159,8 @@ class FoxgloveBridge:
         """Subscribe to a topic when its first client arrives, unsubscribe when its last one leaves."""
         while not self.demand.changes.empty():
             channel, change = self.demand.changes.get()
-            topic = channel[:-len(VALUES_SUFFIX)] if channel.endswith(VALUES_SUFFIX) and \
-                channel[:-len(VALUES_SUFFIX)] in self._channels else channel
-            if topic not in self._channels or topic == "/clock":
+            topic = self._source.get(channel)
+            if topic is None or topic == "/clock":
                 continue
             count = self._watchers[topic] = max(self._watchers.get(topic, 0) + change, 0)
             if count and topic not in self._subs:
@@ -184,6 +185,9 @@ class FoxgloveBridge:
             values = foxglove.Channel(topic + VALUES_SUFFIX, schema={"type": "object"}, message_encoding="json",
                                       context=self.context)
         self._channels[topic] = (channel, values)
+        self._source[topic] = topic
+        if values is not None:
+            self._source[topic + VALUES_SUFFIX] = topic
         self._types[topic] = cls
         self.forwarded[topic] = 0
 
@@ -224,7 +228,6 @@ def foxglove_layout(sc) -> dict:
     from auv_formation.conventions import WORLD_FRAME, Topics, vehicle_name
 
     g = sc.formation.graph
-    owner, other, _ = g.half_edges()
     config: dict = {"3D!fleet": {
         "followTf": WORLD_FRAME, "followMode": "follow-none",
         "cameraState": {"distance": 30, "perspective": True, "phi": 40, "thetaOffset": 45, "target": [0, 0, 0],
@@ -236,7 +239,7 @@ def foxglove_layout(sc) -> dict:
     }}
     plots = []
     for i in range(sc.n):
-        mine = [vehicle_name(int(other[h])) for h in range(len(owner)) if owner[h] == i]
+        mine = [vehicle_name(j) for j in g.neighbours(i)]
         if not mine:
             continue
         name = vehicle_name(i)
