@@ -165,8 +165,11 @@ class FoxgloveBridge:
             count = self._watchers[topic] = max(self._watchers.get(topic, 0) + change, 0)
             if count and topic not in self._subs:
                 self._subscribe(topic)
+                self.node.get_logger().info(f"a client watches {topic}: subscribed")
             elif not count and topic in self._subs:
                 self.node.destroy_subscription(self._subs.pop(topic))
+                self.node.get_logger().info(f"no client watches {topic}: unsubscribed after "
+                                            f"{self.forwarded[topic]} messages")
 
     def _offer(self, topic: str, msgtype: str) -> None:
         import foxglove
@@ -344,7 +347,9 @@ def _run(ns) -> int:
             if len(bridge.forwarded) != reported:
                 reported = len(bridge.forwarded)
                 print(f"offering {reported} topics", flush=True)
-        print(f"forwarded {sum(bridge.forwarded.values())} messages on {len(bridge.forwarded)} topics", flush=True)
+        watched = ", ".join(f"{t} {bridge.forwarded[t]}" for t in sorted(bridge._subs) if t != "/clock")
+        print(f"forwarded {sum(bridge.forwarded.values())} messages on {len(bridge.forwarded)} topics"
+              + (f" (watched: {watched})" if watched else ""), flush=True)
         return EXIT_OK
     finally:
         server.stop()

@@ -106,6 +106,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.wall_clock
 def test_realtime_mode_keeps_sim_time_with_the_wall_clock_and_foxglove_bridges_it_live(tmp_path):
     # The controllers in one process: on a 2-core machine with a CPU hog beside it, seven real-time
     # processes miss their deadlines (measured: commands 0.4 s late at p99, 3 of 6 missions left a funnel;

@@ -26,13 +26,20 @@ MESSAGE_DATA, TIME = 0x01, 0x02
 
 
 @pytest.fixture(scope="module")
-def bridge(sample_replay):
-    p = subprocess.Popen([sys.executable, "-m", "auv_sim.foxglove", "--port", "0"], env=sample_replay.env, cwd=REPO,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def bridge(sample_replay, tmp_path_factory):
+    """The bridge on the sample replay: (port, replay, process, its log file)."""
+    log = tmp_path_factory.mktemp("bridge") / "foxglove.log"
+    with open(log, "w") as out:
+        p = subprocess.Popen([sys.executable, "-m", "auv_sim.foxglove", "--port", "0"], env=sample_replay.env,
+                             cwd=REPO, stdout=out, stderr=subprocess.STDOUT, text=True)
     try:
-        line = p.stdout.readline()
-        assert line.startswith("Foxglove bridge on ws://127.0.0.1:"), line + p.stderr.read()
-        yield int(line.split("ws://127.0.0.1:")[1].split()[0]), sample_replay, p
+        deadline = time.monotonic() + 60.0
+        while "Foxglove bridge on ws://127.0.0.1:" not in log.read_text() and p.poll() is None:
+            assert time.monotonic() < deadline, log.read_text()
+            time.sleep(0.1)
+        text = log.read_text()
+        assert "Foxglove bridge on ws://127.0.0.1:" in text, text
+        yield int(text.split("ws://127.0.0.1:")[1].split()[0]), sample_replay, p, log
     finally:
         p.terminate()
         p.wait(timeout=15)
@@ -67,8 +74,11 @@ async def _session(port: int, timeout_s: float = 60.0):
 
 
 def test_a_websocket_client_sees_ros2msg_channels_and_decodes_the_published_values(bridge):
-    port, replay, _ = bridge
-    info, channels, got, times = asyncio.run(_session(port))
+    port, replay, _, log = bridge
+    try:
+        info, channels, got, times = asyncio.run(_session(port))
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; the bridge's log:\n{log.read_text()}") from None
     assert "time" in info["capabilities"]
     # Every topic of the running system is advertised, with its type and the Jazzy definition as schema.
     for topic, msgtype in replay.types.items():
