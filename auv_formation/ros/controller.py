@@ -1,6 +1,7 @@
 """One vehicle's formation controller as a ROS 2 node (what runs on the vehicle's computer).
 
     python -m auv_formation.controller --ros-args -r __ns:=/auv1 --params-file config/seabed_scan.params.yaml
+    python -m auv_formation.controller --standby --ros-args --params-file ...   (a warm spare: :data:`STANDBY`)
 
 Inputs, all the vehicle's own (nothing about the other vehicles but what its sensors measure): the
 sensor streams of :mod:`auv_formation.streams` under its namespace (``neighbours/<auvJ>``, ``dvl``,
@@ -246,10 +247,53 @@ class FormationControllerNode(Node):
         self.status_pub.publish(arr)
 
 
-def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args if args is not None else sys.argv)
+STANDBY = "--standby"
+"""Start, import everything, and wait: a line ``<vehicle> [<log file>]`` on stdin makes the process that
+vehicle's controller (its namespace ``/<vehicle>``, its parameters from the file given with --params-file;
+its output then appended to the log file). A supervisor keeps one such warm spare so that a crashed
+controller is replaced in the time a node takes to start, not the two or three seconds Python takes to
+import numpy and rclpy (what a vehicle in real time drifts through uncontrolled); EOF: exit 0."""
+
+
+def await_takeover(stream=None) -> str | None:
+    """Block until the supervisor names the vehicle to control (see :data:`STANDBY`); None at end of input."""
+    import os
+
+    from auv_formation.conventions import vehicle_index
+
     try:
-        node = FormationControllerNode()
+        line = (stream or sys.stdin).readline()
+    except KeyboardInterrupt:
+        return None
+    words = line.split()
+    if not words:
+        return None
+    vehicle = words[0]
+    if vehicle_index(vehicle) is None:
+        raise ConfigError(f"{STANDBY}: {vehicle!r} on stdin is not a vehicle name; send auvN (and a log file)")
+    if len(words) > 1:
+        fd = os.open(words[1], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        os.close(fd)
+    return vehicle
+
+
+def main(args: list[str] | None = None) -> int:
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(args if args is not None else sys.argv)
+    standby = STANDBY in remove_ros_args(argv)[1:]
+    rclpy.init(args=argv)
+    try:
+        kwargs = {}
+        if standby:
+            vehicle = await_takeover()
+            if vehicle is None:
+                rclpy.try_shutdown()
+                return 0
+            kwargs["namespace"] = f"/{vehicle}"
+        node = FormationControllerNode(**kwargs)
         ex = make_executor(node.context)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -124,6 +124,10 @@ def acquire_domain(requested: int | None = None) -> DomainLock:
 
 
 # ----------------------------------------------------------------------------- processes
+SPARE = "spare"
+"""The warm spare controller's process name (``--restart-on-crash``, one controller process per vehicle)."""
+
+
 class Fleet:
     """The processes of one mission."""
 
@@ -133,12 +137,30 @@ class Fleet:
         self.procs: dict[str, subprocess.Popen] = {}
         self.commands: dict[str, list[str]] = {}
 
-    def start(self, name: str, argv: list[str]) -> None:
-        log = open(self.logdir / f"{name}.log", "ab")
+    def start(self, name: str, argv: list[str], stdin=None) -> None:
+        log = open(self.log_path(name), "ab")
         self.commands[name] = argv
-        self.procs[name] = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+        self.procs[name] = subprocess.Popen(argv, env=self.env, stdin=stdin, stdout=log, stderr=subprocess.STDOUT,
                                             preexec_fn=die_with_parent(signal.SIGTERM, own_group=True))
         log.close()
+
+    def log_path(self, name: str) -> Path:
+        return self.logdir / f"{name}.log"
+
+    def take_over(self, name: str, spare: str = "spare") -> bool:
+        """Make the warm spare (``python -m auv_formation.controller --standby``) the controller of vehicle
+        ``name``: it is told the vehicle and its log file, and is ``name``'s process from now on (its command
+        stays the original one, for a later plain restart). False when there is no live spare."""
+        p = self.procs.get(spare)
+        if p is None or p.poll() is not None or p.stdin is None:
+            return False
+        try:
+            p.stdin.write(f"{name} {self.log_path(name)}\n".encode())
+            p.stdin.close()
+        except OSError:
+            return False
+        self.procs[name] = self.procs.pop(spare)
+        return True
 
     def kill(self, name: str) -> None:
         """SIGKILL one process (a scripted controller crash)."""
@@ -281,6 +303,8 @@ class Mission:
         else:
             for i in range(sc.n):
                 fleet.start(f"auv{i}", [py, "-m", "auv_formation.controller", *ros, "-r", f"__ns:=/auv{i}"])
+            if opts.restart_on_crash:
+                self._start_spare()
         write_json({name: p.pid for name, p in fleet.procs.items()}, self.out / "pids.json")
         # The controllers' outputs must reach the monitor and the recorder from their first message:
         # start the simulator (which starts the mission) only once those subscriptions are matched.
@@ -302,6 +326,21 @@ class Mission:
                                      "--domain-id", str(self.domain), "--discovery", opts.discovery])
             self.say(f"Foxglove bridge: ws://localhost:{opts.foxglove_port} (log: {self.out / 'foxglove.log'}); "
                      f"layout for this fleet: {layout}")
+
+    def _start_spare(self) -> None:
+        """A warm spare controller for ``--restart-on-crash`` (:data:`auv_formation.ros.controller.STANDBY`):
+        it has imported everything and waits, with no node, so it is not in the ROS graph until it takes over."""
+        self.fleet.start(SPARE, [sys.executable, "-m", "auv_formation.controller", "--standby", "--ros-args",
+                                 "--params-file", str(self.params_file)], stdin=subprocess.PIPE)
+
+    def _replace(self, name: str) -> str:
+        """Bring a dead controller back: the warm spare takes over (and a new spare is started), or, without
+        one, its command is started again. Returns how."""
+        if name.startswith("auv") and self.fleet.take_over(name):
+            self._start_spare()
+            return "the warm spare took over"
+        self.fleet.start(name, self.fleet.commands[name])
+        return "restarted"
 
     def _wait(self, condition, timeout_s: float, failure: str) -> None:
         deadline = time.monotonic() + timeout_s
@@ -331,14 +370,18 @@ class Mission:
                 self.say(f"  fault: killed {name}'s controller at t = {t_sim:.1f} s")
             if opts.restart_on_crash:
                 for name, code in fleet.dead().items():
+                    if name == SPARE:
+                        self.say(f"  the warm spare exited with code {code}:\n{fleet.log_tail(SPARE)}\n  started another")
+                        self._start_spare()
+                        continue
                     if name in ("simulator", "foxglove") or restarts.get(name, 0) >= opts.max_restarts:
                         continue
                     restarts[name] = restarts.get(name, 0) + 1
-                    fleet.start(name, fleet.commands[name])
+                    how = self._replace(name)
                     self.events.append({"t_s": t_sim, "event": "controller_restarted",
                                         "vehicle": int(name[3:]) if name.startswith("auv") else None,
-                                        "exit_code": code, "restart": restarts[name]})
-                    self.say(f"  {name}'s controller exited with code {code} at t = {t_sim:.1f} s; restarted "
+                                        "exit_code": code, "restart": restarts[name], "how": how})
+                    self.say(f"  {name}'s controller exited with code {code} at t = {t_sim:.1f} s; {how} "
                              f"({restarts[name]}/{opts.max_restarts})")
             _check(fleet, allow_exit={"simulator"} if monitor.sim_finished else set())
             self.ex.spin_once(timeout_sec=0.1)
@@ -547,7 +590,8 @@ def main(args: list[str] | None = None) -> int:
                         help="all controllers in one process on one executor (python -m auv_formation.fleet), "
                              "for large fleets; default: one process per vehicle")
     parser.add_argument("--restart-on-crash", action="store_true",
-                        help="restart a controller process that dies (up to 3 times each) instead of failing")
+                        help="restart a controller process that dies (up to 3 times each; a warm spare "
+                             "process, started with the fleet, takes over at once) instead of failing")
     parser.add_argument("--foxglove", type=int, nargs="?", const=8765, metavar="PORT",
                         help="also start the Foxglove bridge (python -m auv_sim.foxglove) on PORT (default 8765, "
                              "localhost only) for a live view; writes foxglove_layout.json for this fleet")

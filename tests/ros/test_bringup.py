@@ -204,6 +204,7 @@ def test_restart_on_crash_brings_a_killed_controller_back_and_the_mission_passes
     m = json.loads(stdout.strip().splitlines()[-1])
     kinds = [(e["event"], e["vehicle"]) for e in m["events"]]
     assert kinds == [("controller_killed", 2), ("controller_restarted", 2)]
+    assert m["events"][1]["how"] == "the warm spare took over"
     assert m["events"][0]["t_s"] >= 12.0
     assert m["resent_steps"] >= 1
     assert "resynchronised" in (out / "auv2.log").read_text()

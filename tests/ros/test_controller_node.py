@@ -504,3 +504,23 @@ def test_fuzzed_hostile_sensor_messages_never_raise_and_never_command_nan_or_bey
 
         run()
         node.destroy_node()
+
+
+def test_a_standby_controller_takes_the_vehicle_named_on_stdin_and_writes_to_its_log(tmp_path):
+    import io
+    import os
+
+    from auv_formation.ros.controller import await_takeover
+
+    assert await_takeover(io.StringIO("")) is None                       # EOF: the supervisor went away
+    with pytest.raises(ConfigError, match=r"--standby: 'x' on stdin is not a vehicle name; send auvN"):
+        await_takeover(io.StringIO("x\n"))
+    saved = os.dup(1), os.dup(2)
+    log = tmp_path / "auv2.log"
+    try:
+        assert await_takeover(io.StringIO(f"auv2 {log}\n")) == "auv2"
+        os.write(1, b"to the vehicle's log\n")
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+    assert log.read_text() == "to the vehicle's log\n"
