@@ -334,10 +334,11 @@ class Mission:
                                  "--params-file", str(self.params_file)], stdin=subprocess.PIPE)
 
     def _replace(self, name: str) -> str:
-        """Bring a dead controller back: the warm spare takes over (and a new spare is started), or, without
-        one, its command is started again. Returns how."""
+        """Bring a dead controller back: the warm spare takes over, or, once it has, the dead one's command is
+        started again. Returns how. (One spare per mission: starting the next one at once would spend the
+        seconds of CPU its imports take exactly while the fleet recovers from the crash, which in real time on
+        a small machine delays every vehicle's commands.)"""
         if name.startswith("auv") and self.fleet.take_over(name):
-            self._start_spare()
             return "the warm spare took over"
         self.fleet.start(name, self.fleet.commands[name])
         return "restarted"
@@ -371,8 +372,8 @@ class Mission:
             if opts.restart_on_crash:
                 for name, code in fleet.dead().items():
                     if name == SPARE:
-                        self.say(f"  the warm spare exited with code {code}:\n{fleet.log_tail(SPARE)}\n  started another")
-                        self._start_spare()
+                        self.say(f"  the warm spare exited with code {code}:\n{fleet.log_tail(SPARE)}")
+                        fleet.procs.pop(SPARE)
                         continue
                     if name in ("simulator", "foxglove") or restarts.get(name, 0) >= opts.max_restarts:
                         continue
