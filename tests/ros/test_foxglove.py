@@ -62,10 +62,20 @@ async def _session(port: int, timeout_s: float = 60.0):
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
             {"id": sid, "channelId": channels[t]["id"]} for sid, t in subs.items()]}))
         got, times = {}, []
+        by_channel = {channels[t]["id"]: sid for sid, t in subs.items()}
         while len(got) < len(subs) or not times:
             assert time.monotonic() < deadline, f"received only {sorted(got)}"
             msg = await asyncio.wait_for(ws.recv(), timeout_s)
-            if isinstance(msg, bytes) and msg[0] == MESSAGE_DATA:
+            if isinstance(msg, str) and json.loads(msg)["op"] == "status":
+                # foxglove-sdk 0.30 can answer a subscription that follows a channel's advertisement within
+                # milliseconds with "Unknown channel ID" (measured under load); a client subscribes again.
+                text = json.loads(msg)["message"]
+                if text.startswith("Unknown channel ID: ") and int(text.split(": ")[1]) in by_channel:
+                    cid = int(text.split(": ")[1])
+                    await asyncio.sleep(0.2)
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                        {"id": by_channel[cid], "channelId": cid}]}))
+            elif isinstance(msg, bytes) and msg[0] == MESSAGE_DATA:
                 sid, log_ns = struct.unpack_from("<IQ", msg, 1)
                 got.setdefault(subs[sid], (log_ns, msg[13:]))
             elif isinstance(msg, bytes) and msg[0] == TIME:
