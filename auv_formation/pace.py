@@ -132,6 +132,8 @@ class Pace:
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         dt = 0.0 if self.last_t is None else max(t - self.last_t, 0.0)
         self.last_t = t
+        if not self.batch_shape:
+            return self._sample_one(t, dt, edge_ratio, track_error)
         if self.spec.enabled and dt > 0.0:
             goal = self.target(np.zeros(self.batch_shape) if edge_ratio is None else edge_ratio,
                                np.zeros(self.batch_shape) if track_error is None else track_error)
@@ -151,8 +153,42 @@ class Pace:
         self.s_t = self.s_t + dt * self.sigma
         if not self.spec.enabled:
             self.s_t = np.full(self.batch_shape, float(t))
-        p, v, _ = self.trajectory.sample(self.s_t.reshape(-1) if self.batch_shape else float(self.s_t))
-        if self.batch_shape:
-            p = p.reshape(self.batch_shape + (3,))
-            v = v.reshape(self.batch_shape + (3,))
-        return p, v * np.asarray(self.sigma)[..., None], self.s_t
+        p, v, _ = self.trajectory.sample(self.s_t.reshape(-1))
+        p = p.reshape(self.batch_shape + (3,))
+        v = v.reshape(self.batch_shape + (3,))
+        return p, v * self.sigma[..., None], self.s_t
+
+    def _sample_one(self, t: float, dt: float, edge_ratio, track_error) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`sample` for one run (``batch_shape`` ()), in floats: a controller node's and the study's
+        case, where NumPy's per-call cost on 0-d arrays was most of the step's pace (the same rule as the
+        batch's, line by line; tests/auv_formation/test_pace.py compares the two)."""
+        spec = self.spec
+        sigma, sigma_dot, s_t = float(self.sigma), float(self.sigma_dot), float(self.s_t)
+        if spec.enabled and dt > 0.0:
+            goal = min(_ramp_one(0.0 if edge_ratio is None else float(edge_ratio), spec.edge_slow, spec.edge_stop),
+                       _ramp_one(0.0 if track_error is None else float(track_error), spec.track_slow, spec.track_stop))
+            if self._turn_grid is not None:
+                limit = float(self._turn_grid[min(int(s_t / self._GRID_S), len(self._turn_grid) - 1)])
+            else:
+                limit = float(self.turn_limit(np.float64(s_t)))
+            goal = min(goal, limit)
+            w = 1.0 / spec.response
+            sigma_dot = sigma_dot + dt * (w * w * (goal - sigma) - 2.0 * w * sigma_dot)
+            new = sigma + dt * sigma_dot
+            if new <= 0.0 or new >= 1.0:
+                sigma_dot = 0.0
+            sigma = min(max(new, 0.0), 1.0)
+            if s_t < getattr(self.trajectory, "start_time", 0.0):
+                sigma, sigma_dot = 1.0, 0.0
+        s_t = s_t + dt * sigma
+        if not spec.enabled:
+            s_t = float(t)
+        self.sigma, self.sigma_dot, self.s_t = np.float64(sigma), np.float64(sigma_dot), np.float64(s_t)
+        p, v, _ = self.trajectory.sample(s_t)
+        return p, v * sigma, self.s_t
+
+
+def _ramp_one(x: float, slow: float, stop: float) -> float:
+    """:func:`_ramp` of one float; NaN (no measurement) does not slow the pace, as np.fmin ignores it."""
+    r = (stop - x) / (stop - slow)
+    return 1.0 if r != r else min(max(r, 0.0), 1.0)

@@ -18,6 +18,7 @@ ramps down at the end of the path and holds its last point.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -40,6 +41,13 @@ def smoothstep5(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return (s2 * s * (10.0 - 15.0 * s + 6.0 * s2),
             30.0 * s2 * (1.0 - s) ** 2,
             60.0 * s * (1.0 - s) * (1.0 - 2.0 * s))
+
+
+def _smoothstep5_point(s: float) -> tuple[float, float]:
+    """:func:`smoothstep5` of one float, without NumPy (S and its first derivative)."""
+    s = min(max(s, 0.0), 1.0)
+    s2 = s * s
+    return s2 * s * (10.0 - 15.0 * s + 6.0 * s2), 30.0 * s2 * (1.0 - s) ** 2
 
 
 def _smoothstep5_integral(s: np.ndarray) -> np.ndarray:
@@ -65,9 +73,16 @@ class Trajectory:
         return math.inf if math.isinf(L) else self.start_time + L / self.speed + self.ramp_time
 
     def sample(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(p_d, v_d, a_d) at time(s) ``t`` [s]: NED position [m], velocity [m/s], acceleration [m/s^2]."""
-        scalar = np.ndim(t) == 0
-        t = np.atleast_1d(np.asarray(t, dtype=float))
+        """(p_d, v_d, a_d) at time(s) ``t`` [s]: NED position [m], velocity [m/s], acceleration [m/s^2].
+
+        A scalar ``t`` (the leader's pace samples one reference time a step) goes through the point path,
+        plain floats without NumPy's per-call cost (about 15 us against 150-400 us); an array through the
+        vectorised one. Both evaluate the same formulas (tests/auv_formation/test_trajectory.py compares
+        them on every kind).
+        """
+        if np.ndim(t) == 0:
+            return self._sample_point(float(t))
+        t = np.asarray(t, dtype=float).reshape(-1)
         s, sd, sdd = self._arclength(t)
         p2, tan, curv = self._path(s)
         p = np.zeros((t.size, 3))
@@ -78,9 +93,14 @@ class Trajectory:
         v[:, :2] = tan * sd[:, None]
         normal = np.stack([-tan[:, 1], tan[:, 0]], axis=-1)
         a[:, :2] = tan * sdd[:, None] + normal * (curv * sd * sd)[:, None]
-        if scalar:
-            return p[0], v[0], a[0]
         return p, v, a
+
+    def _sample_point(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s, sd, sdd = self._arclength_point(t)
+        (px, py), (tx, ty), curv = self._path_point(s)
+        c = curv * sd * sd
+        return (np.array([px, py, self.depth]), np.array([tx * sd, ty * sd, 0.0]),
+                np.array([tx * sdd - ty * c, ty * sdd + tx * c, 0.0]))
 
     def curvature(self, t: np.ndarray | float) -> np.ndarray:
         """|curvature| of the path at the point reached at time(s) ``t`` [1/m] (0 on lines)."""
@@ -122,11 +142,38 @@ class Trajectory:
         s[tau >= t_down + Tr] = L
         return s, sd, sdd
 
+    def _arclength_point(self, t: float) -> tuple[float, float, float]:
+        """:meth:`_arclength` of one time, in floats."""
+        V, Tr = self.speed, self.ramp_time
+        tau = t - self.start_time
+        if not tau > 0.0:
+            return 0.0, 0.0, 0.0
+        if tau < Tr:
+            q = tau / Tr
+            S, S1 = _smoothstep5_point(q)
+            return V * Tr * (q ** 4 * (2.5 - 3.0 * q + q * q)), V * S, V * S1 / Tr
+        ramp_len = 0.5 * V * Tr
+        L = self.length()
+        if math.isinf(L):
+            return ramp_len + V * (tau - Tr), V, 0.0
+        t_down = Tr + max(L - 2.0 * ramp_len, 0.0) / V
+        if tau < t_down:
+            return ramp_len + V * (tau - Tr), V, 0.0
+        if tau < t_down + Tr:
+            q = 1.0 - (tau - t_down) / Tr
+            S, S1 = _smoothstep5_point(q)
+            return L - V * Tr * (q ** 4 * (2.5 - 3.0 * q + q * q)), V * S, -V * S1 / Tr
+        return L, 0.0, 0.0
+
     def length(self) -> float:
         return math.inf
 
     def _path(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(point (K, 2), unit tangent (K, 2), signed curvature (K,)) at arc length s."""
+        raise NotImplementedError
+
+    def _path_point(self, s: float) -> tuple[tuple[float, float], tuple[float, float], float]:
+        """:meth:`_path` of one arc length, in floats: ((north, east), (tangent), curvature)."""
         raise NotImplementedError
 
 
@@ -181,6 +228,10 @@ class StraightLine(_Common):
         p = np.asarray(self.origin, dtype=float) + s[:, None] * d
         return p, np.broadcast_to(d, p.shape), np.zeros_like(s)
 
+    def _path_point(self, s):
+        c, sn = math.cos(self.heading), math.sin(self.heading)
+        return (self.origin[0] + s * c, self.origin[1] + s * sn), (c, sn), 0.0
+
 
 @dataclass(frozen=True)
 class Circle(_Common):
@@ -203,6 +254,14 @@ class Circle(_Common):
         centre = np.asarray(self.origin, dtype=float) + self.radius * normal0
         p = centre - sign * self.radius * np.stack([-tan[:, 1], tan[:, 0]], axis=-1)
         return p, tan, np.full_like(s, sign / self.radius)
+
+    def _path_point(self, s):
+        sign = 1.0 if self.clockwise else -1.0
+        r, h = self.radius, self.heading
+        th = h + sign * s / r
+        c, sn = math.cos(th), math.sin(th)
+        centre = (self.origin[0] + r * sign * -math.sin(h), self.origin[1] + r * sign * math.cos(h))
+        return (centre[0] - sign * r * -sn, centre[1] - sign * r * c), (c, sn), sign / r
 
 
 def turn_shape(angle: float) -> tuple[float, float]:
@@ -245,6 +304,7 @@ class _Piecewise(_Common):
         object.__setattr__(self, "_segs", tuple(segs))
         object.__setattr__(self, "_length", s)
         object.__setattr__(self, "_starts", np.array([g[1] for g in segs]))
+        object.__setattr__(self, "_start_list", [g[1] for g in segs])
 
     def length(self) -> float:
         return self._length
@@ -275,6 +335,23 @@ class _Piecewise(_Common):
             w = _GL_W[None, :] * ds[:, None]
             p[sel] = p0 + np.stack([np.sum(w * np.cos(thq), axis=1), np.sum(w * np.sin(thq), axis=1)], axis=-1)
         return p, tan, curv
+
+    def _path_point(self, s):
+        s = min(max(s, 0.0), self._length)
+        k = min(max(bisect.bisect_right(self._start_list, s) - 1, 0), len(self._segs) - 1)
+        kind, s0, p0, th0, angle, s_turn = self._segs[k]
+        ds = s - s0
+        if kind == "line":
+            c, sn = math.cos(th0), math.sin(th0)
+            return (p0[0] + ds * c, p0[1] + ds * sn), (c, sn), 0.0
+        q = ds / s_turn
+        S, S1 = _smoothstep5_point(q)
+        th = th0 + angle * S
+        # Position: the same 16-node Gauss-Legendre integral of the tangent as the vectorised path.
+        thq = th0 + angle * smoothstep5(q * _GL_X)[0]
+        w = _GL_W * ds
+        return ((p0[0] + float(np.sum(w * np.cos(thq))), p0[1] + float(np.sum(w * np.sin(thq)))),
+                (math.cos(th), math.sin(th)), angle * S1 / s_turn)
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from auv_formation.pace import Pace, PaceSpec
-from auv_formation.trajectory import CompassBox, StraightLine
+from auv_formation.trajectory import Circle, CompassBox, StraightLine
 
 
 def fly(pace, until, dt=0.04, edge_ratio=0.0, track=0.0):
@@ -71,3 +71,23 @@ def test_one_pace_per_run_of_a_batch():
     for k in range(100):
         pace.sample(0.1 * k, np.array([0.0, 2.0]), np.zeros(2))
     assert pace.s_t[0] > 1.0 and pace.s_t[1] == 0.0
+
+
+@pytest.mark.parametrize("trajectory", [CompassBox(start_time=5.0), Circle(radius=3.0, start_time=0.0)],
+                         ids=["compass_box", "endless_circle"])
+def test_one_run_follows_the_same_rule_as_a_run_of_a_batch(trajectory):
+    """The pace of one run (a controller node's, the study's) goes through float code; a batch of two
+    given the same own errors in both rows must give the same reference, step by step (holds, slowing,
+    turns: the precomputed turn limit of a finite path and the look-ahead of an endless one)."""
+    one, batch = Pace(trajectory, PaceSpec()), Pace(trajectory, PaceSpec(), batch_shape=(2,))
+    rng = np.random.default_rng(3)
+    got, want = [], []
+    for k in range(1500):
+        t = 0.08 * k
+        edge, track = rng.uniform(0.0, 1.0), rng.uniform(0.0, 0.5)
+        p1, v1, s1 = one.sample(t, np.float64(edge), np.float64(track))
+        pb, vb, sb = batch.sample(t, np.full(2, edge), np.full(2, track))
+        got.append(np.concatenate([p1, v1, [s1]]))
+        want.append(np.concatenate([pb[1], vb[1], [sb[0]]]))
+    np.testing.assert_allclose(got, want, atol=1e-9)
+    assert 20.0 < float(s1) < 0.08 * k                                 # it moved, and slower than the clock

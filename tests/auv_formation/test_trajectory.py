@@ -1,4 +1,6 @@
 
+import math
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,17 @@ def test_lawnmower_reads_from_a_config_with_its_own_keys():
     assert isinstance(lm, Lawnmower) and (lm.track_length, lm.spacing, lm.tracks) == (30.0, 4.0, 5)
     with pytest.raises(ConfigError, match=r"trajectory\.tracks = 0: must be >= 1"):
         trajectory_from_section(Section({"kind": "lawnmower", "tracks": 0}, "trajectory"))
+
+
+@pytest.mark.parametrize("trajectory", [
+    CompassBox(), CompassBox(clockwise=False, heading_deg=123.0, legs=5, start_time=0.0), Lawnmower(),
+    Circle(clockwise=False, heading_deg=30.0), StraightLine(heading_deg=-70.0, start_time=0.0)],
+    ids=["compass_box", "compass_box_ccw", "lawnmower", "circle", "line"])
+def test_one_time_and_an_array_of_times_give_the_same_reference(trajectory):
+    """A scalar time goes through the float point path (the pace's case), an array through the vectorised
+    one: the same position, velocity and acceleration everywhere, holds, ramps, turns and the end."""
+    end = trajectory.duration()
+    t = np.linspace(-1.0, (200.0 if math.isinf(end) else end + 10.0), 6001)
+    vectorised = np.stack(trajectory.sample(t), axis=1)                  # (K, 3 quantities, 3 axes)
+    one_by_one = np.array([np.stack(trajectory.sample(float(tk))) for tk in t])
+    np.testing.assert_allclose(one_by_one, vectorised, atol=1e-12)
