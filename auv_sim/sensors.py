@@ -247,7 +247,15 @@ class SensorSuite:
         self.dt = dt
         self.B = tuple(batch_shape)
         self.rng = rng = RunDraws(rng, self.B)
-        self._hist: list[tuple[float, np.ndarray, np.ndarray]] = []
+        # The last HISTORY steps' state, water and specific force, for streams with latency or their own
+        # rate: a ring stored twice over (slots k and k + HISTORY hold the same step), so the newest
+        # ``_filled`` steps are always one contiguous, time-ordered slice without copying the history.
+        H2 = 2 * self.HISTORY
+        self._hist_t = np.full(H2, -np.inf)
+        self._hist = np.zeros((H2,) + self.B + (n, 8 + 2 + 3))    # (slot, *B, n, x | water | force)
+        self._head = -1
+        self._filled = 0
+        self._needs_history = not all(self._ideal(stream.section) for stream in streams.CONDITIONED)
         for stream in streams.CONDITIONED:
             st = getattr(spec, stream.section)
             if st.latency_s > (self.HISTORY - 2) * dt:
@@ -263,33 +271,45 @@ class SensorSuite:
                                  else np.zeros(self.B + (r,)))
             self._bias[name] = (rng.once(lambda g, s: g.normal(0.0, st.bias, s), self.B + (r, BIAS_COMPONENTS[stream.name]))
                                 if st.bias else 0.0)
+        owner = np.asarray(model.owner)
+        counts = np.bincount(owner, minlength=n)
+        self._owns = counts > 0
+        """Which vehicles own a half-edge (the others' relative-position time is the step's)."""
+        self._owner_mean = (owner[:, None] == np.arange(n)[None, :]) / np.fmax(counts, 1)
+        """(H, n): s @ this is the mean acquisition time of each owner's half-edges."""
         self._last_sample = {s.section: np.full(self.B + (self.H if s.per_neighbour else n,), -np.inf)
                              for s in streams.CONDITIONED}
 
     def _state_at(self, s: np.ndarray, with_accel: bool = False):
         """State (8, *B, rows) and water interpolated at per-row times ``s`` (*B, rows), rows = n
         (and the specific force (3, *B, rows) with ``with_accel``)."""
-        times = np.array([h[0] for h in self._hist])
-        xs = np.stack([h[1] for h in self._hist])            # (T, 8, *B, n)
-        ws = np.stack([h[2] for h in self._hist])            # (T, 2, *B, n)
-        if with_accel:
-            xs = np.concatenate([xs, np.stack([h[3] for h in self._hist])], axis=1)   # (T, 11, *B, n)
-        j = np.clip(np.searchsorted(times, s, side="right") - 1, 0, len(times) - 1)
-        j1 = np.minimum(j + 1, len(times) - 1)
+        k = self._filled
+        window = slice(self._head + self.HISTORY - k + 1, self._head + self.HISTORY + 1)
+        times, hist = self._hist_t[window], self._hist[window]          # (T,), (T, *B, n, 13)
+        j = np.clip(np.searchsorted(times, s, side="right") - 1, 0, k - 1)
+        j1 = np.minimum(j + 1, k - 1)
         span = np.where(j1 > j, times[j1] - times[j], 1.0)
         w = np.clip((s - times[j]) / span, 0.0, 1.0)
         idx = np.indices(s.shape)
-        x0 = np.moveaxis(xs, 1, -1)[(j, *idx)]               # (*B, n, 8)
-        x1 = np.moveaxis(xs, 1, -1)[(j1, *idx)]
-        x = x0 + (x1 - x0) * w[..., None]
-        x[..., 3] = x0[..., 3] + np.angle(np.exp(1j * (x1[..., 3] - x0[..., 3]))) * w   # heading: shortest arc
-        wa0 = np.moveaxis(ws, 1, -1)[(j, *idx)]
-        wa1 = np.moveaxis(ws, 1, -1)[(j1, *idx)]
+        h0 = hist[(j, *idx)]                                  # (*B, n, 13)
+        h1 = hist[(j1, *idx)]
+        x = h0 + (h1 - h0) * w[..., None]
+        x[..., 3] = h0[..., 3] + np.angle(np.exp(1j * (h1[..., 3] - h0[..., 3]))) * w   # heading: shortest arc
         x = np.moveaxis(x, -1, 0)
-        water = np.moveaxis(wa0 + (wa1 - wa0) * w[..., None], -1, 0)
         if with_accel:
-            return x[:8], water, x[8:]
-        return x, water
+            return x[:8], x[8:10], x[10:]
+        return x[:8], x[8:10]
+
+    def _remember(self, t: float, x: np.ndarray, water: np.ndarray, force: np.ndarray) -> None:
+        """Store step ``t``'s state (8, *B, n), water (2, *B, n) and specific force (3, *B, n)."""
+        self._head = (self._head + 1) % self.HISTORY
+        self._filled = min(self._filled + 1, self.HISTORY)
+        for slot in (self._head, self._head + self.HISTORY):
+            self._hist_t[slot] = t
+            row = self._hist[slot]
+            row[..., :8] = np.moveaxis(x, 0, -1)
+            row[..., 8:10] = np.moveaxis(np.asarray(water, dtype=float), 0, -1)
+            row[..., 10:] = np.moveaxis(np.asarray(force, dtype=float), 0, -1)
 
     def _due(self, name: str, t: float, rows_shape) -> tuple[np.ndarray, np.ndarray]:
         """(mask, acquisition time) of the newest sample of ``name`` delivered in (t - dt, t]."""
@@ -322,9 +342,8 @@ class SensorSuite:
         """
         if force is None:
             force = np.full((3,) + x.shape[1:], np.nan)
-        self._hist.append((t, x.copy(), np.array(water, dtype=float, copy=True), np.array(force, dtype=float)))
-        if len(self._hist) > self.HISTORY:
-            self._hist.pop(0)
+        if self._needs_history:
+            self._remember(t, x, water, force)
         sp, rng = self.spec, self.rng
         n_shape = self.B + (self.n,)
         out: dict[str, Delivery] = {}
@@ -334,8 +353,7 @@ class SensorSuite:
         else:
             # One acquisition time per owner (the mean of its half-edges'); over a latency the
             # difference is far below the noise.
-            s_owner = np.stack([s[..., self.model.owner == i].mean(axis=-1) if (self.model.owner == i).any()
-                                else np.full(self.B, t) for i in range(self.n)], axis=-1)
+            s_owner = np.where(self._owns, (s @ self._owner_mean), t)
             xs, ws = self._state_at(s_owner)
         m, dist = self.model.measure(xs, ws)
         rel = m.rel
