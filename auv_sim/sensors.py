@@ -27,8 +27,13 @@ from auv_sim.model import PSI, ground_velocity
 
 
 def _last(a: np.ndarray) -> np.ndarray:
-    """Move the leading (component) axis last; a free transpose for (k, n) arrays."""
-    return a.T if a.ndim == 2 else np.moveaxis(a, 0, -1)
+    """Move the leading (component) axis last (a view; np.moveaxis costs ~5 us a call in its checks)."""
+    return a.T if a.ndim == 2 else a.transpose(tuple(range(1, a.ndim)) + (0,))
+
+
+def _first(a: np.ndarray) -> np.ndarray:
+    """Move the last (component) axis first: the inverse of :func:`_last`."""
+    return a.T if a.ndim == 2 else a.transpose((a.ndim - 1,) + tuple(range(a.ndim - 1)))
 
 
 class SensorModel:
@@ -75,7 +80,7 @@ class SensorModel:
             dp = x[0:3] @ self._Dp
             if np.einsum("i...,i...->...", dp, dp).min() >= needed_within * needed_within:
                 return None, None
-        p = np.moveaxis(x[0:3], 0, -1)                                  # (*B, n, 3)
+        p = _last(x[0:3])                                               # (*B, n, 3)
         dp = p[..., self._others, :] - p[..., :, None, :]               # (*B, n, n-1, 3)
         c = np.cos(x[PSI])[..., None]
         s = np.sin(x[PSI])[..., None]
@@ -295,7 +300,7 @@ class SensorSuite:
         h1 = hist[(j1, *idx)]
         x = h0 + (h1 - h0) * w[..., None]
         x[..., 3] = h0[..., 3] + np.angle(np.exp(1j * (h1[..., 3] - h0[..., 3]))) * w   # heading: shortest arc
-        x = np.moveaxis(x, -1, 0)
+        x = _first(x)
         if with_accel:
             return x[:8], x[8:10], x[10:]
         return x[:8], x[8:10]
@@ -304,12 +309,12 @@ class SensorSuite:
         """Store step ``t``'s state (8, *B, n), water (2, *B, n) and specific force (3, *B, n)."""
         self._head = (self._head + 1) % self.HISTORY
         self._filled = min(self._filled + 1, self.HISTORY)
-        for slot in (self._head, self._head + self.HISTORY):
-            self._hist_t[slot] = t
-            row = self._hist[slot]
-            row[..., :8] = np.moveaxis(x, 0, -1)
-            row[..., 8:10] = np.moveaxis(np.asarray(water, dtype=float), 0, -1)
-            row[..., 10:] = np.moveaxis(np.asarray(force, dtype=float), 0, -1)
+        row = self._hist[self._head]
+        row[..., :8] = _last(x)
+        row[..., 8:10] = _last(np.asarray(water, dtype=float))
+        row[..., 10:] = _last(np.asarray(force, dtype=float))
+        self._hist[self._head + self.HISTORY] = row
+        self._hist_t[self._head] = self._hist_t[self._head + self.HISTORY] = t
 
     def _due(self, name: str, t: float, rows_shape) -> tuple[np.ndarray, np.ndarray]:
         """(mask, acquisition time) of the newest sample of ``name`` delivered in (t - dt, t]."""
@@ -368,7 +373,7 @@ class SensorSuite:
             else:
                 xv, wv = (x, water) if self._ideal(name) else self._state_at(s)
             if name == "dvl":
-                v = np.moveaxis(ground_velocity(xv, wv)[:3], 0, -1)
+                v = _last(ground_velocity(xv, wv)[:3])
                 if st.noise:
                     v = v + rng.normal("dvl", st.noise, v.shape)
                 out[name] = Delivery(mask, v + self._bias[name], s)
@@ -377,7 +382,7 @@ class SensorSuite:
                 if st.bias:
                     psi = psi + np.radians(self._bias[name][..., 0])
                 r = xv[7] + (np.radians(rng.normal("imu.yaw_rate", sp.yaw_rate_noise, xv[7].shape)) if sp.yaw_rate_noise else 0.0)
-                f = np.moveaxis(fv, 0, -1)
+                f = _last(fv)
                 if sp.accel_noise:
                     f = f + rng.normal("imu.accel", sp.accel_noise, f.shape)
                 out[name] = Delivery(mask, np.concatenate([np.stack([psi, r], axis=-1), f], axis=-1), s)
@@ -385,7 +390,7 @@ class SensorSuite:
                 d = xv[2] + (rng.normal("depth", st.noise, xv[2].shape) if st.noise else 0.0)
                 out[name] = Delivery(mask, d + (self._bias[name][..., 0] if st.bias else 0.0), s)
             else:
-                p = np.moveaxis(xv[0:3], 0, -1)
+                p = _last(xv[0:3])
                 if st.noise:
                     p = p + rng.normal("usbl", st.noise, p.shape)
                 out[name] = Delivery(mask, p + self._bias[name], s)
