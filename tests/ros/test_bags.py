@@ -121,7 +121,7 @@ def test_ctrl_c_mid_mission_leaves_a_bag_that_opens_with_everything_received(tmp
     time.sleep(4.0)
     p.send_signal(signal.SIGINT)
     p.wait(timeout=60)
-    assert p.returncode == 130
+    assert p.returncode == 130, p.stderr.read()
     meta = metadata(tmp_path / "bag")
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     assert counts["/auv0/ground_truth"] > 10

@@ -60,23 +60,32 @@ def wait_for_line(proc, text: str, timeout_s: float) -> str:
     raise AssertionError(f"{text!r} not printed; got:\n{seen}")
 
 
-def test_default_bringup_meets_the_specification_and_agrees_with_the_study(tmp_path):
+AGREEMENT_S = 60.0
+"""How long the default mission flies in ROS for the agreement check [s]: forming, settling (25 s) and
+the first legs and corners of the compass box. Its whole 190 s is the in-process study's test
+(tests/auv_sim/test_study.py); lockstep ROS and the study run one plant and one controller, so agreeing
+step for step over this prefix is what carries that result over (the full bringup is the README's main job)."""
+
+
+def test_the_default_mission_in_ros_meets_the_specification_and_reproduces_the_study_step_for_step(tmp_path):
     out = tmp_path / "run"
-    p = bringup("--out", str(out), "--json")
+    p = bringup("--out", str(out), "--json", "--duration", f"{AGREEMENT_S:g}")
     stdout, stderr = p.communicate(timeout=600)
     assert p.returncode == 0, stderr + stdout[-2000:]
     m = json.loads(stdout.strip().splitlines()[-1])
     assert m == json.loads((out / "metrics.json").read_text())
+    assert m["spec"]["passed"] and not m["spec"]["not_evaluated"]
     assert m["funnel_violations"] == 0
     assert m["max_abs_edge_error_after_settle_m"] < 0.1
     assert m["min_pair_distance_m"] > 0.4
     assert m["processes"] == 6 and m["mode"] == "lockstep"
     assert m["realtime_factor"] > 0                 # its speed is a benchmark figure (auv_sim.bench), not a test
-    assert m["samples"] == round(load_scenario().duration * 25) + 1
+    assert m["samples"] == round(AGREEMENT_S * 25) + 1
     # One plant, one controller, the same seed: the ROS run reproduces the in-process study.
-    ms, _ = run_study(load_scenario())
+    ms, _ = run_study(load_scenario(None, {"duration_s": AGREEMENT_S}))
     for key in ("max_abs_edge_error_after_settle_m", "min_pair_distance_m", "min_edge_distance_m",
-                "max_edge_distance_m", "leader_tracking_rms_m", "max_thrust_n", "velocity_funnel_violations"):
+                "max_edge_distance_m", "leader_tracking_rms_m", "leader_tracking_max_after_settle_m",
+                "max_thrust_n", "velocity_funnel_violations", "schedule_delay_s"):
         assert m[key] == pytest.approx(ms[key], rel=1e-9, abs=1e-12), key
     assert "ROS_DOMAIN_ID=" in stdout.splitlines()[0]
 
