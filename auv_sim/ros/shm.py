@@ -8,9 +8,14 @@ them, 44 MB). Port numbers follow the RTPS rule ``7400 + 250 * domain + offset``
 domain are known from its id.
 
 :func:`stale_files` finds what can go: a segment or port whose lock file nobody holds (the rule of Fast
-DDS's own ``fastdds shm clean``, checked with ``flock``), and any port of a domain the caller owns and has
-stopped every process of. :func:`clean` removes them. Files younger than ``min_age_s`` are left alone (a
-process that is starting may not hold its lock yet). No rclpy here.
+DDS's own ``fastdds shm clean``, checked with ``flock``), any port of a domain the caller owns and has
+stopped every process of, and a file without any lock file that no live process has mapped or open
+(``/proc/<pid>/maps`` and ``fd``). The last rule is for the data ports: Fast DDS numbers them from 7000
+whatever the domain, and a sender creates a port file of a receiver that was killed, without a lock, so
+neither of the first two rules can claim it (they piled up at about 14 ports here, 2 files each, and the
+count before and after a test run differed by their number). :func:`clean` removes them. Files younger
+than ``min_age_s`` (``unmapped_min_age_s`` for the last rule) are left alone: a process that is starting
+may not hold its lock or map its file yet. No rclpy here.
 """
 
 from __future__ import annotations
@@ -56,12 +61,43 @@ def _old(path: Path, now: float, min_age_s: float) -> bool:
         return False
 
 
+def in_use(shm_dir: Path = SHM_DIR) -> set[str] | None:
+    """Paths under ``shm_dir`` that a live process has mapped or open (from ``/proc``), or None where
+    ``/proc`` cannot be read (then nothing is known to be unused). Processes of other users, whose
+    ``/proc`` entries are closed to us, cannot use our files in practice (and we could not remove theirs)."""
+    prefix = str(shm_dir).rstrip("/") + "/"
+    try:
+        pids = [p for p in os.listdir("/proc") if p.isdigit()]
+    except OSError:
+        return None
+    out: set[str] = set()
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/maps", errors="replace") as f:
+                for line in f:
+                    i = line.find(prefix)
+                    if i >= 0:
+                        out.add(line[i:].rstrip("\n").removesuffix(" (deleted)"))
+            fds = os.listdir(f"/proc/{pid}/fd")
+        except OSError:
+            continue
+        for fd in fds:
+            try:
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if target.startswith(prefix):
+                out.add(target)
+    return out
+
+
 def stale_files(domains: set[int] | frozenset[int] = frozenset(), shm_dir: Path = SHM_DIR,
-                min_age_s: float = 1.0) -> list[Path]:
+                min_age_s: float = 1.0, unmapped_min_age_s: float = 5.0) -> list[Path]:
     """Fast DDS files in ``shm_dir`` that no live process uses.
 
     ``domains``: ROS domains whose every process is known to be stopped; their ports go even without a
-    lock file (a killed writer leaves a port it merely sent to, which has none).
+    lock file (a killed writer leaves a port it merely sent to, which has none). A file without a lock
+    file that no process maps or holds open goes once it is ``unmapped_min_age_s`` old, whatever its port.
     """
     try:
         names = set(os.listdir(shm_dir))
@@ -69,6 +105,8 @@ def stale_files(domains: set[int] | frozenset[int] = frozenset(), shm_dir: Path 
         return []
     now = time.time()
     out: list[Path] = []
+    using: set[str] | None = None         # read from /proc only if a file needs it
+    scanned = False
     for name in sorted(names):
         seg, port = _SEGMENT.match(name), _PORT.match(name)
         if not (seg or port):
@@ -78,11 +116,17 @@ def stale_files(domains: set[int] | frozenset[int] = frozenset(), shm_dir: Path 
         if any(_locked(lock) for lock in locks) or not _old(path, now, min_age_s):
             continue
         ours = port is not None and port_domain(int(port.group(1))) in domains
+        mutex = shm_dir / f"sem.{name}_mutex" if port is not None and f"sem.{name}_mutex" in names else None
         if not locks and not ours:
-            continue                      # no lock to ask and not our domain: it may be somebody's
+            # No lock to ask and not our domain: stale only if no process maps or holds it (or its mutex).
+            if not scanned:
+                using, scanned = in_use(shm_dir), True
+            if (using is None or str(path) in using or (mutex is not None and str(mutex) in using)
+                    or not _old(path, now, unmapped_min_age_s)):
+                continue
         out += [path, *locks]
-        if port is not None and f"sem.{name}_mutex" in names:
-            out.append(shm_dir / f"sem.{name}_mutex")
+        if mutex is not None:
+            out.append(mutex)
     # Lock files whose segment or port is already gone.
     for name in sorted(names):
         for s in _LOCK_SUFFIXES:
@@ -94,10 +138,11 @@ def stale_files(domains: set[int] | frozenset[int] = frozenset(), shm_dir: Path 
     return out
 
 
-def clean(domains: set[int] | frozenset[int] = frozenset(), shm_dir: Path = SHM_DIR, min_age_s: float = 1.0) -> int:
+def clean(domains: set[int] | frozenset[int] = frozenset(), shm_dir: Path = SHM_DIR, min_age_s: float = 1.0,
+          unmapped_min_age_s: float = 5.0) -> int:
     """Remove :func:`stale_files`; returns how many were removed."""
     removed = 0
-    for path in stale_files(domains, shm_dir, min_age_s):
+    for path in stale_files(domains, shm_dir, min_age_s, unmapped_min_age_s):
         try:
             path.unlink()
             removed += 1

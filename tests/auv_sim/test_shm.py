@@ -29,13 +29,15 @@ def test_a_killed_participants_files_are_stale_and_a_live_ones_are_kept(tmp_path
     try:
         for fd in held:
             fcntl.flock(fd, fcntl.LOCK_EX)
-        stale = {p.name for p in shm.stale_files({4}, shm_dir=tmp_path, min_age_s=0.0)}
+        # (unmapped_min_age_s: the rule for lock-less files nobody maps is the next test's)
+        stale = {p.name for p in shm.stale_files({4}, shm_dir=tmp_path, min_age_s=0.0, unmapped_min_age_s=3600.0)}
         assert stale == {f"fastrtps_{dead}", f"fastrtps_{dead}_el", "fastrtps_port8411", "fastrtps_port8411_el",
                          "sem.fastrtps_port8411_mutex", "fastrtps_port8413", "sem.fastrtps_port8413_mutex"}
         # A port without a lock file belongs to whoever owns its domain: domain 1's is only ours to remove
         # when we say the domain is stopped.
-        assert "fastrtps_port7663" in {p.name for p in shm.stale_files({1}, shm_dir=tmp_path, min_age_s=0.0)}
-        assert shm.clean({4}, shm_dir=tmp_path, min_age_s=0.0) == 7
+        assert "fastrtps_port7663" in {p.name for p in shm.stale_files({1}, shm_dir=tmp_path, min_age_s=0.0,
+                                                                       unmapped_min_age_s=3600.0)}
+        assert shm.clean({4}, shm_dir=tmp_path, min_age_s=0.0, unmapped_min_age_s=3600.0) == 7
         left = sorted(p.name for p in tmp_path.iterdir())
         assert left == sorted([f"fastrtps_{live}", f"fastrtps_{live}_el", "fastrtps_port7663", "sem.fastrtps_port7663_mutex",
                                "fastrtps_port7665", "fastrtps_port7665_el", "lttng-ust-wait-6"])
@@ -48,3 +50,20 @@ def test_files_younger_than_the_minimum_age_are_left_to_a_starting_process(tmp_p
     _touch(tmp_path, "fastrtps_0123456789abcdef", "fastrtps_0123456789abcdef_el")
     assert shm.stale_files(shm_dir=tmp_path, min_age_s=60.0) == []
     assert len(shm.stale_files(shm_dir=tmp_path, min_age_s=0.0)) == 2
+
+
+def test_a_lockless_port_that_no_process_maps_is_stale_whatever_its_number_and_a_mapped_one_is_kept(tmp_path):
+    import mmap
+
+    # Fast DDS's data ports count from 7000 in every domain; a sender leaves a killed receiver's port
+    # without a lock file. Unmapped and old enough: stale. Mapped by a live process (here, this one): kept.
+    _touch(tmp_path, "fastrtps_port7008", "sem.fastrtps_port7008_mutex", "fastrtps_port7009",
+           "sem.fastrtps_port7009_mutex")
+    (tmp_path / "fastrtps_port7009").write_bytes(b"\0" * 4096)
+    with open(tmp_path / "fastrtps_port7009", "r+b") as f, mmap.mmap(f.fileno(), 4096):
+        assert shm.stale_files(shm_dir=tmp_path, min_age_s=0.0) == []            # younger than the unmapped age
+        stale = {p.name for p in shm.stale_files(shm_dir=tmp_path, min_age_s=0.0, unmapped_min_age_s=0.0)}
+        assert stale == {"fastrtps_port7008", "sem.fastrtps_port7008_mutex"}
+        assert str(tmp_path / "fastrtps_port7009") in shm.in_use(tmp_path)
+    assert shm.clean(shm_dir=tmp_path, min_age_s=0.0, unmapped_min_age_s=0.0) == 4   # unmapped now: both go
+    assert list(tmp_path.iterdir()) == []
