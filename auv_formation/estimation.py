@@ -147,10 +147,14 @@ class MeasurementConditioner:
                 now: float) -> np.ndarray:
         """Rows of ``mask`` that pass the checks (counting those that do not)."""
         mask = np.asarray(mask, dtype=bool)
-        if not np.count_nonzero(mask):
+        offered = np.count_nonzero(mask)
+        if not offered:
             return mask
         vals = values.reshape(mask.shape + (-1,)) if values.ndim > mask.ndim else values[..., None]
         finite = np.isfinite(vals).all(axis=-1) & np.isfinite(stamp)
+        ok = mask & finite & (stamp > last) & (stamp <= now + self.spec.max_future_s)
+        if np.count_nonzero(ok) == offered:
+            return ok                     # nothing rejected (the usual case): no reasons to count
         bad = mask & ~finite
         self.rejected["non_finite"] += _count(bad)
         ok = mask & finite
