@@ -130,6 +130,11 @@ def noisy_study():
     return run_study(load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml"))
 
 
+NOISY_STUDY = pytest.mark.xdist_group("noisy_study")
+"""The tests of the noisy study share one worker (pytest-xdist), so its 190 s mission is flown once."""
+
+
+@NOISY_STUDY
 def test_noisy_late_and_lossy_sensors_still_meet_the_specification(noisy_study):
     # The robustness issue's condition (config/seabed_scan_noisy.yaml): 1 cm / 0.5 cm/s noise, DVL and USBL
     # at 20 Hz, 5 % dropout and 20 ms latency everywhere; the metrics are computed against ground truth.
@@ -145,6 +150,7 @@ def test_noisy_late_and_lossy_sensors_still_meet_the_specification(noisy_study):
     assert m["spec"]["passed"]
 
 
+@NOISY_STUDY
 def test_without_the_accelerometer_a_slow_late_dvl_breaks_the_velocity_funnels_and_saturates(noisy_study):
     # The same run with the DVL merely held between its (late, 20 Hz) samples: the velocity loop sees a
     # 20-70 ms old velocity, fights it, and leaves its funnel (measured: 8 samples, 5.6 % of samples
