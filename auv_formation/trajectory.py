@@ -50,6 +50,11 @@ def _smoothstep5_point(s: float) -> tuple[float, float]:
     return s2 * s * (10.0 - 15.0 * s + 6.0 * s2), 30.0 * s2 * (1.0 - s) ** 2
 
 
+def _smoothstep5_integral_point(s: float) -> float:
+    """:func:`_smoothstep5_integral` of one float in [0, 1], without NumPy."""
+    return s ** 4 * (2.5 - 3.0 * s + s * s)
+
+
 def _smoothstep5_integral(s: np.ndarray) -> np.ndarray:
     """Integral of S from 0 to s (for s in [0, 1]); S integrates to 1/2 over [0, 1]."""
     s = np.clip(s, 0.0, 1.0)
@@ -151,7 +156,7 @@ class Trajectory:
         if tau < Tr:
             q = tau / Tr
             S, S1 = _smoothstep5_point(q)
-            return V * Tr * (q ** 4 * (2.5 - 3.0 * q + q * q)), V * S, V * S1 / Tr
+            return V * Tr * _smoothstep5_integral_point(q), V * S, V * S1 / Tr
         ramp_len = 0.5 * V * Tr
         L = self.length()
         if math.isinf(L):
@@ -162,7 +167,7 @@ class Trajectory:
         if tau < t_down + Tr:
             q = 1.0 - (tau - t_down) / Tr
             S, S1 = _smoothstep5_point(q)
-            return L - V * Tr * (q ** 4 * (2.5 - 3.0 * q + q * q)), V * S, -V * S1 / Tr
+            return L - V * Tr * _smoothstep5_integral_point(q), V * S, -V * S1 / Tr
         return L, 0.0, 0.0
 
     def length(self) -> float:

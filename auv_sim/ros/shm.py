@@ -119,10 +119,12 @@ def stale_files(domains: set[int] | frozenset[int] = frozenset(), shm_dir: Path 
         mutex = shm_dir / f"sem.{name}_mutex" if port is not None and f"sem.{name}_mutex" in names else None
         if not locks and not ours:
             # No lock to ask and not our domain: stale only if no process maps or holds it (or its mutex).
+            # (The age first: reading /proc is the expensive part, and only files old enough need it.)
+            if not _old(path, now, unmapped_min_age_s):
+                continue
             if not scanned:
                 using, scanned = in_use(shm_dir), True
-            if (using is None or str(path) in using or (mutex is not None and str(mutex) in using)
-                    or not _old(path, now, unmapped_min_age_s)):
+            if using is None or str(path) in using or (mutex is not None and str(mutex) in using):
                 continue
         out += [path, *locks]
         if mutex is not None:
