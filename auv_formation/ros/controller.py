@@ -34,7 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import FluidPressure, Imu
 
-from auv_formation import onboard, streams
+from auv_formation import cdr, onboard, streams
 from auv_formation.conventions import Topics, body_frame
 from auv_formation.errors import ConfigError
 from auv_formation.estimation import MeasurementConditioner
@@ -67,7 +67,8 @@ class FormationControllerNode(Node):
         self.contacts = onboard.Contacts(self.conditioner.rejected, m.max_future_s, m.neighbour_timeout_s)
         self.gate = onboard.LockstepGate(self.mission_start_ns)
         self._counts = {"steps": 0, "thrust": 0, "status": 0}
-        self._last_command: WrenchStamped | None = None
+        self._last_command: bytes | None = None
+        """The latest command as published (serialized WrenchStamped)."""
         self._received: dict[str, int] = {}
         """Messages received per sensor topic."""
         # The status message and its key-value pairs are built once and refilled each step (publish copies).
@@ -90,22 +91,20 @@ class FormationControllerNode(Node):
         # EventsExecutor runs callbacks in arrival order; the SingleThreadedExecutor (AUV_EXECUTOR=single)
         # takes ready subscriptions in creation order. Either way a step the IMU triggers has already
         # seen the messages that arrived with it.
+        # Raw: every handler reads its message from the CDR bytes (auv_formation.cdr), 10-30x cheaper
+        # than rclpy's Python objects.
         inbox = self.inbox
         handlers = {"dvl": (TwistWithCovarianceStamped, inbox.dvl), "depth": (FluidPressure, inbox.pressure),
-                    "usbl": (PointStamped, inbox.usbl), "imu": (Imu, inbox.imu)}
+                    "usbl": (PointStamped, inbox.usbl), "imu": (Imu, inbox.imu), "proximity": (PoseArray, inbox.proximity)}
         for s in streams.vehicle_streams(self.is_leader):
             if s is streams.NEIGHBOUR:
                 for idx, other in enumerate(self.neighbours):
                     topic = self.topics.neighbour(other)
-                    self.create_subscription(PointStamped, topic, self._counted(topic, inbox.neighbour(idx)), qos)
-            elif s is streams.PROXIMITY:
-                # Raw: the contacts are read from the CDR bytes (pose_array_positions), 10x cheaper than rclpy's objects.
-                self.create_subscription(PoseArray, self.topics.proximity,
-                                         self._counted(self.topics.proximity, inbox.proximity), qos, raw=True)
+                    self.create_subscription(PointStamped, topic, self._counted(topic, inbox.neighbour(idx)), qos, raw=True)
             else:
                 msg_type, handler = handlers[s.name]
                 topic = self.topics.sensor(s)
-                self.create_subscription(msg_type, topic, self._counted(topic, handler), qos)
+                self.create_subscription(msg_type, topic, self._counted(topic, handler), qos, raw=True)
         if cfg.lockstep:
             self.create_subscription(DiagnosticArray, self.topics.lockstep, self._on_manifest, SENSOR_QOS)
         else:
@@ -218,10 +217,8 @@ class FormationControllerNode(Node):
 
     def _publish(self, stamp_ns: int, tau: np.ndarray, st, t: float, note: str, level: str | None) -> None:
         stamp = to_time(stamp_ns)
-        w = WrenchStamped()
-        w.header.stamp, w.header.frame_id = stamp, self.frame
-        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = float(tau[0]), float(tau[1]), float(tau[2])
-        w.wrench.torque.z = float(tau[3])
+        w = cdr.WRENCH_STAMPED.pack(stamp_ns, self.frame, (float(tau[0]), float(tau[1]), float(tau[2]), 0.0, 0.0,
+                                                          float(tau[3])))
         self.thrust_pub.publish(w)
         self._last_command = w
         self._counts["thrust"] += 1

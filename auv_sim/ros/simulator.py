@@ -38,9 +38,10 @@ from visualization_msgs.msg import MarkerArray
 
 from auv_formation.conventions import (CLOCK_TOPIC, CURRENT_TOPIC, MARKERS_TOPIC, SIM_STATUS_TOPIC, Topics,
                                        body_frame, finite, vehicle_name)
-from auv_formation.errors import ConfigError
+from auv_formation import cdr
+from auv_formation.errors import ConfigError, MeasurementError
 from auv_formation.ros.executor import make_executor
-from auv_formation.ros.messages import to_ns, to_time
+from auv_formation.ros.messages import to_time
 from auv_formation.ros.qos import CLOCK_QOS, COMMAND_QOS, RECORD_QOS
 from auv_formation import streams
 from auv_sim.model import ground_velocity
@@ -124,8 +125,9 @@ class SimulatorNode(Node):
         self.clock_pub = self._publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
         self.marker_pub = self._publisher(MarkerArray, MARKERS_TOPIC, RECORD_QOS)
         self.status_pub = self._publisher(DiagnosticArray, SIM_STATUS_TOPIC, RECORD_QOS)
-        self.thrust_subs = [self.create_subscription(WrenchStamped, Topics(nm).thrust, self._on_thrust(i), COMMAND_QOS)
-                            for i, nm in enumerate(self.names)]
+        # Commands read from their CDR bytes (auv_formation.cdr), like every message this node publishes.
+        self.thrust_subs = [self.create_subscription(WrenchStamped, Topics(nm).thrust, self._on_thrust(i), COMMAND_QOS,
+                                                     raw=True) for i, nm in enumerate(self.names)]
         self.get_logger().info(f"{sc.name}: {sc.n} vehicles, {self.mode}, {self.duration:g} s at "
                                f"{sc.controller.rate_hz:g} Hz (physics {sc.physics_rate:g} Hz), waiting for "
                                f"{' and '.join(self.wait_for) or 'nothing'}")
@@ -165,20 +167,24 @@ class SimulatorNode(Node):
         return self.lockstep.resent
 
     def publish_clock(self, ns: int) -> None:
-        self.topics.publish(self.clock_pub, Clock(clock=to_time(ns)))
+        self.topics.publish(self.clock_pub, cdr.clock(ns))
 
     # -- commands ----------------------------------------------------------
     def _on_thrust(self, i: int):
-        def callback(msg: WrenchStamped) -> None:
-            f, q = msg.wrench.force, msg.wrench.torque
-            values = (f.x, f.y, f.z, q.z)
-            if msg.header.frame_id != self.frames[i] or not finite(*values):
+        def callback(raw: bytes) -> None:
+            try:
+                stamp, (frame, ), (fx, fy, fz, _, _, nz) = cdr.WRENCH_STAMPED.unpack(raw)
+            except MeasurementError as exc:
                 self.bad_commands += 1
-                self.get_logger().warn(f"ignored a command for {self.names[i]} (frame {msg.header.frame_id!r})",
+                self.get_logger().warn(f"ignored a command for {self.names[i]}: {exc}", throttle_duration_sec=5.0)
+                return
+            values = (fx, fy, fz, nz)
+            if frame != self.frames[i] or not finite(*values):
+                self.bad_commands += 1
+                self.get_logger().warn(f"ignored a command for {self.names[i]} (frame {frame!r})",
                                        throttle_duration_sec=5.0)
                 return
             self.tau[:, i] = values
-            stamp = to_ns(msg.header.stamp)
             self.cmd_stamp[i] = stamp
             self.cmd_at[i] = self.t_ns
             sampled = self._sampled_wall.get(stamp)

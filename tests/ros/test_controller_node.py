@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, TwistWithCovarianceStamped, WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, Imu
 
@@ -179,10 +180,21 @@ def test_controller_rejects_wrong_frames_and_non_finite_values_and_counts_them()
         assert np.isinf(node.conditioner.t_rel).all()            # nothing was accepted
 
 
+def capture_commands(node) -> list[WrenchStamped]:
+    """The commands the node publishes from now on, decoded, instead of sending them (no DDS)."""
+    sent: list[WrenchStamped] = []
+    node.thrust_pub.publish = lambda raw: sent.append(deserialize_message(raw, WrenchStamped))
+    return sent
+
+
+def _serialized(handler):
+    return lambda msg: handler(serialize_message(msg))
+
+
 def _direct(node):
-    """The node's handlers, called directly (no DDS): what a subscription would call."""
-    nb = {o: node.inbox.neighbour(k) for k, o in enumerate(node.neighbours)}
-    return nb, node.inbox.dvl, node.inbox.imu, node.inbox.pressure
+    """The node's handlers, called directly (no DDS) with a message's CDR bytes, as its raw subscriptions do."""
+    nb = {o: _serialized(node.inbox.neighbour(k)) for k, o in enumerate(node.neighbours)}
+    return nb, _serialized(node.inbox.dvl), _serialized(node.inbox.imu), _serialized(node.inbox.pressure)
 
 
 def _msgs(node, ns, rel=REL, nu=(0.0, 0.0, 0.0, 0.0), psi=0.0, depth=10.0, frame=None):
@@ -292,8 +304,7 @@ def test_an_edge_outside_its_funnel_too_long_is_named_given_up_in_the_status():
 def test_in_real_time_each_imu_sample_triggers_a_step_at_its_stamp_and_the_timer_covers_a_silent_imu():
     with ros_context() as (ctx, ex, _):
         node, fake = controller_and_fake(ctx, ex, trigger="imu")
-        sent: list[WrenchStamped] = []
-        node.thrust_pub.publish = sent.append
+        sent = capture_commands(node)
         nb, on_dvl, on_imu, on_p = _direct(node)
         start = node.mission_start_ns
 
@@ -350,8 +361,7 @@ def test_a_controller_that_joins_mid_mission_answers_its_step_whatever_backlog_i
     answers the step (it used to wait forever for one message more than would ever come)."""
     with ros_context() as (ctx, ex, _):
         node = make_controller(ctx, ex, lockstep=True)
-        sent: list[WrenchStamped] = []
-        node.thrust_pub.publish = sent.append
+        sent = capture_commands(node)
         callbacks = {sub.topic_name: sub.callback for sub in node.subscriptions}
         ns = node.mission_start_ns + 12_000_000_000               # mid-mission: t = 12 s
         nb, d, i, pr = _msgs(node, ns)
@@ -361,7 +371,7 @@ def test_a_controller_that_joins_mid_mission_answers_its_step_whatever_backlog_i
         manifest.header.stamp = to_time(ns)
         manifest.status = [DiagnosticStatus(values=[KeyValue(key=t, value=str(ns)) for t, _ in data])]
         resends = 3                                                # the step as sent, and three resends of it
-        sensors = [(t, m) for _ in range(resends + 1) for t, m in data]
+        sensors = [(t, serialize_message(m)) for _ in range(resends + 1) for t, m in data]
         manifests = [(node.topics.lockstep, manifest)] * (resends + 1)
         for topic, msg in (manifests + sensors if manifests_first else sensors + manifests):
             callbacks[topic](msg)
@@ -396,6 +406,23 @@ def test_proximity_contacts_are_read_from_the_raw_message_and_a_malformed_one_is
         prox.publish(bytes(serialize_message(m))[:-8])               # raw bytes, truncated
         assert spin_until(ex, lambda: node.conditioner.rejected["malformed"] == 1)
         np.testing.assert_array_equal(node.contacts.points, [[0.3, -0.1, 0.0]])   # the good contacts are kept
+
+
+def test_a_sensor_message_that_cannot_be_read_is_rejected_as_malformed_and_counted():
+    with ros_context() as (ctx, ex, _):
+        node = make_controller(ctx, ex)
+        nb, on_dvl, on_imu, on_p = _direct(node)
+        rel, d, i, p = _msgs(node, node.mission_start_ns)
+        good = [serialize_message(m) for m in (d, i, p)]
+        handlers = (node.inbox.dvl, node.inbox.imu, node.inbox.pressure)
+        for handler, raw in zip(handlers, good):
+            assert handler(bytes(raw)[:-8]) is None                    # truncated
+        assert handler(b"\x07\x07" + bytes(raw)[2:]) is None           # not CDR
+        assert node.conditioner.rejected["malformed"] == 4
+        assert not (node.inbox.have["dvl"] or node.inbox.have["imu"] or node.inbox.have["pressure"])
+        for handler, raw in zip(handlers, good):
+            assert handler(raw) == node.mission_start_ns                # the same messages whole: accepted
+        assert node.inbox.have["dvl"] and node.inbox.have["imu"] and node.inbox.have["pressure"]
 
 
 def _sensor_depths(node) -> set[int]:
@@ -458,12 +485,13 @@ def _hostile(node, kind, vals, ns, good_frame, idx):
         m = FluidPressure()
         m.fluid_pressure = vals[0] * 1e5
     m.header.stamp, m.header.frame_id = stamp, frame
+    raw = serialize_message(m)
     if kind == "neighbour":
-        node.inbox.neighbour(idx % len(node.neighbours))(m)
+        node.inbox.neighbour(idx % len(node.neighbours))(raw)
     elif kind == "usbl":
-        node.inbox.usbl(m)
+        node.inbox.usbl(raw)
     else:
-        {"dvl": node.inbox.dvl, "imu": node.inbox.imu, "pressure": node.inbox.pressure}[kind](m)
+        {"dvl": node.inbox.dvl, "imu": node.inbox.imu, "pressure": node.inbox.pressure}[kind](raw)
 
 
 @pytest.mark.parametrize("vehicle", [0, FOLLOWER])
@@ -474,8 +502,7 @@ def test_fuzzed_hostile_sensor_messages_never_raise_and_never_command_nan_or_bey
         params = ros_parameters(SC)
         node = FormationControllerNode(context=ctx, namespace=f"/auv{vehicle}",
                                        parameter_overrides=controller_overrides(params, vehicle))
-        sent: list[WrenchStamped] = []
-        node.thrust_pub.publish = sent.append      # capture the commands without DDS
+        sent = capture_commands(node)              # the commands, without DDS
         node.status_pub.publish = lambda msg: None
         limits = np.array([*node.spec.limits.max_force, node.spec.limits.max_torque])
 

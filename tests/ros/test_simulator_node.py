@@ -7,6 +7,7 @@ import pytest
 import rclpy
 from geometry_msgs.msg import PointStamped, TwistWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, Imu
 
@@ -93,6 +94,23 @@ def test_lockstep_simulator_waits_for_every_command_of_the_step():
         assert sim.fleet.delivered(sim.tau)[0, 0] == SC.thrusters.max_force[0]     # the thrusters saturate it
 
 
+def test_a_malformed_or_misframed_command_is_ignored_and_counted_and_the_step_still_waits_for_it():
+    with ros_context() as (ctx, ex, _):
+        sim = make_sim(ctx, ex, command_timeout_s=2.0)
+        fake = rclpy.create_node("fake_controllers", context=ctx)
+        ex.add_node(fake)
+        pub = fake.create_publisher(WrenchStamped, Topics("auv0").thrust, COMMAND_QOS)
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
+        sim.publish_step(lockstep=True)
+        w = WrenchStamped()
+        w.header.stamp, w.header.frame_id = to_time(sim.t_ns), "map_ned"       # not auv0's body frame
+        w.wrench.force.x = 10.0
+        pub.publish(w)
+        pub.publish(bytes(serialize_message(w))[:-8])                          # truncated bytes
+        assert spin_until(ex, lambda: sim.bad_commands == 2)
+        assert "auv0" in sim.missing_commands() and not sim.tau[:, 0].any()
+
+
 def test_each_controller_subscribes_only_to_its_own_sensor_topics_and_clock():
     """Checked from the ROS graph by an independent probe node, not from the code."""
     params = ros_parameters(SC, lockstep=True)
@@ -116,7 +134,12 @@ def test_each_controller_subscribes_only_to_its_own_sensor_topics_and_clock():
 
         # Discovery is gradual: wait until every expected subscription is visible, then a little longer
         # for anything unexpected to show up, and require the exact set.
-        assert spin_until(ex, lambda: all(subscriptions(i) >= own_topics(i) for i in range(SC.n)), 20.0)
+        def unseen():
+            return {f"auv{i}": sorted(own_topics(i) - subscriptions(i)) for i in range(SC.n)
+                    if not subscriptions(i) >= own_topics(i)}
+
+        assert spin_until(ex, lambda: not unseen(), 20.0), \
+            f"not in the graph after 20 s: {unseen()}; nodes: {sorted(probe.get_node_names_and_namespaces())}"
         spin_until(ex, lambda: False, 0.5)
         for i in range(SC.n):
             own = own_topics(i)
