@@ -41,6 +41,9 @@ from auv_sim.scenario import Scenario, load_scenario
 
 LOCK_DIR = Path(tempfile.gettempdir()) / "auv_formation_domains"
 DOMAIN_RANGE = range(1, 102)   # 0 is everyone's default; 0-101 are safe on Linux
+SUPERVISE_SLICE_S = 0.05
+"""Wall time [s] the supervisor spins its nodes (monitor, recorder) between its checks of the processes,
+the scripted faults and the stall watchdog."""
 
 
 class BringupError(FormationError):
@@ -359,6 +362,8 @@ class Mission:
     def supervise(self) -> None:
         """Fly until the monitor (and the recorder) hold every message of the mission: inject the scripted
         controller crashes, restart dead controllers (``restart_on_crash``), fail on a dead node or a stall."""
+        from auv_formation.ros.executor import spin_until
+
         monitor, fleet, opts = self.monitor, self.fleet, self.opts
         t_start = last_print = time.monotonic()
         finished_at = None
@@ -389,7 +394,9 @@ class Mission:
                     self.say(f"  {name}'s controller exited with code {code} at t = {t_sim:.1f} s; {how} "
                              f"({restarts[name]}/{opts.max_restarts})")
             _check(fleet, allow_exit={"simulator"} if monitor.sim_finished else set())
-            self.ex.spin_once(timeout_sec=0.1)
+            # Every callback due within the slice, then the checks above (spin_once returns after one
+            # callback: the checks once per message cost this process more than its subscriptions).
+            spin_until(self.ex, monitor.complete, SUPERVISE_SLICE_S)
             now = time.monotonic()
             if not monitor.sim_finished:
                 stalled = watch.check(now, monitor)
