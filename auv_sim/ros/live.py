@@ -79,11 +79,22 @@ class MonitorNode(Node):
         return self.sim_status.get("finished") == "true"
 
     def complete(self) -> bool:
-        """Every ground-truth message the simulator reports having published has arrived."""
+        """Every ground-truth message the simulator reports having published has arrived and, in lockstep
+        (where every controller answers every step), every controller's status of the final step.
+
+        The ground truth of a step goes out before the controllers compute it, so its last message can
+        arrive before their last status; the metrics align each sample with the latest status at or before
+        it, and a missing final status would give the leader's reference one step old (seen: leader
+        tracking rms 1e-4 off the study's on a loaded machine)."""
         if not self.sim_finished:
             return False
-        return all(len(self.raw[Topics(nm).ground_truth]) >= int(self.sim_status.get(f"published{Topics(nm).ground_truth}", 0))
-                   for nm in self.names)
+        if not all(len(self.raw[Topics(nm).ground_truth]) >= int(self.sim_status.get(f"published{Topics(nm).ground_truth}", 0))
+                   for nm in self.names):
+            return False
+        if self.sim_status.get("mode") != "lockstep":
+            return True
+        final = self.step_stamp()
+        return all(self.answered(nm) >= final for nm in self.names)
 
     def builder(self) -> RecordBuilder:
         """Decode everything received into a :class:`RecordBuilder`."""

@@ -115,3 +115,28 @@ def test_a_controller_that_rejoins_with_a_backlog_of_resent_steps_resynchronises
         assert ctrls[2].steps == 2 * 25 + 1 - 25  # it answered every step from its restart to the end
         for node in (sim, *ctrls):
             node.destroy_node()
+
+
+def test_the_monitor_is_complete_in_lockstep_only_once_every_controller_answered_the_final_step():
+    # The final step's ground truth goes out before the controllers compute it: holding every ground
+    # truth is not enough, the metrics need each controller's status of that step too.
+    from auv_formation import cdr
+    from auv_formation.conventions import Topics
+
+    with ros_context() as (ctx, _, _):
+        mon = MonitorNode(2, context=ctx)
+        final = 1_000_000_000
+        keep = {topic: sub.callback for topic, sub in mon.subs.items()}      # what its subscriptions call
+        mon.sim_status = {"finished": "true", "mode": "lockstep", "published/auv0/ground_truth": "1",
+                          "published/auv1/ground_truth": "1"}
+        for nm in ("auv0", "auv1"):
+            keep[Topics(nm).ground_truth](cdr.ODOMETRY.pack(final, "map_ned", (0.0,) * 85, (f"{nm}/base_link_frd",)))
+        assert not mon.complete()
+        mon.newest[Topics("auv0").status] = final
+        assert not mon.complete()                                   # auv1's final status has not arrived
+        mon.newest[Topics("auv1").status] = final
+        assert mon.complete()
+        mon.sim_status["mode"] = "realtime"                         # (a real-time controller may miss the last step)
+        mon.newest[Topics("auv1").status] = final - 40_000_000
+        assert mon.complete()
+        mon.destroy_node()
