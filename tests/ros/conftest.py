@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,6 +47,30 @@ class Replay:
         return out
 
 
+def _wait_until_published(domain: int, names: list[str], proc, timeout_s: float) -> None:
+    """Until every topic in ``names`` has a publisher on ``domain`` (a process starting on a loaded machine
+    takes seconds): the tests then time the tools they test, not the replay's start."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    ctx = Context()
+    rclpy.init(args=[], context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("replay_probe", context=ctx, start_parameter_services=False)
+    try:
+        end = time.monotonic() + timeout_s
+        while not all(node.count_publishers(name) for name in names):
+            if proc.poll() is not None:
+                raise RuntimeError(f"the sample replay exited with {proc.returncode}: {proc.stderr.read().decode()}")
+            if time.monotonic() > end:
+                missing = [name for name in names if not node.count_publishers(name)]
+                raise RuntimeError(f"the sample replay published none of {missing} within {timeout_s:g} s")
+            time.sleep(0.1)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
 @pytest.fixture(scope="module")
 def sample_replay():
     """``python -m auv_sim.replay bags/seabed_scan_sample --loop`` at rate 1 on a domain of its own, for the
@@ -60,6 +85,7 @@ def sample_replay():
     p = subprocess.Popen([sys.executable, "-m", "auv_sim.replay", str(SAMPLE), "--loop", "--delay", "0",
                           "--progress", "0"], env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
+        _wait_until_published(lock.domain, [t.name for t in infos], p, timeout_s=90.0)
         yield Replay(lock.domain, env, {t.name: t.msgtype for t in infos},
                      {t.name: (t.count - 1) / span for t in infos})
     finally:
