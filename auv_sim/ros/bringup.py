@@ -370,7 +370,11 @@ class Mission:
         crashes = sorted((f.at_s, f.vehicle) for f in self.sc.faults if f.kind == "controller_crash")
         restarts: dict[str, int] = {}
         watch = StallWatch(opts.stall_timeout, self.mission_start_ns, realtime=opts.realtime)
-        while not (monitor.complete() and _recorded_all(self.recorder, monitor)):
+
+        def done() -> bool:
+            return monitor.complete() and _recorded_all(self.recorder, monitor)
+
+        while not done():
             t_sim = float(monitor.sim_status.get("t", 0.0))
             while crashes and t_sim >= crashes[0][0]:
                 at, vehicle = crashes.pop(0)
@@ -396,7 +400,7 @@ class Mission:
             _check(fleet, allow_exit={"simulator"} if monitor.sim_finished else set())
             # Every callback due within the slice, then the checks above (spin_once returns after one
             # callback: the checks once per message cost this process more than its subscriptions).
-            spin_until(self.ex, monitor.complete, SUPERVISE_SLICE_S)
+            spin_until(self.ex, done, SUPERVISE_SLICE_S)
             now = time.monotonic()
             if not monitor.sim_finished:
                 stalled = watch.check(now, monitor)
@@ -410,6 +414,12 @@ class Mission:
             if monitor.sim_finished and finished_at is None:
                 finished_at = now
             if finished_at is not None and now - finished_at > 10.0:
+                if monitor.complete():
+                    exp = expected_counts(monitor)
+                    short = {t: f"{self.recorder.received.get(t, 0)}/{n}" for t, n in exp.items()
+                             if t != "/simulator/status" and self.recorder.received.get(t, 0) < n}
+                    raise BringupError(f"the simulator finished but the recorder is missing messages "
+                                       f"(recorded/published): {short}")
                 raise BringupError(f"the simulator finished but the monitor is missing messages: received "
                                    f"{monitor.received}, published {monitor.sim_status}")
         self.wall = time.monotonic() - t_start
