@@ -1,6 +1,7 @@
 """python -m auv_sim.bringup: separate processes, private domains, clean shutdown."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -58,6 +59,15 @@ def wait_for_line(proc, text: str, timeout_s: float) -> str:
         if text in seen:
             return seen
     raise AssertionError(f"{text!r} not printed; got:\n{seen}")
+
+
+def mission_leftovers(domain: int) -> list[Path]:
+    """Stale Fast DDS files a stopped mission on ``domain`` could have left: its domain's ports and any
+    segment or port whose lock nobody holds. Not the lock-less data ports no process maps: Fast DDS numbers
+    those from 7000 in every domain, so one left by another test's killed process (the other xdist worker)
+    cannot be told from ours; the suite's /dev/shm count before and after covers them (tests/auv_sim/test_shm.py
+    the rule)."""
+    return shm.stale_files({domain}, min_age_s=0.0, unmapped_min_age_s=math.inf)
 
 
 AGREEMENT_S = 60.0
@@ -167,7 +177,7 @@ def test_a_dead_controller_fails_the_mission_and_is_named(tmp_path):
     assert p.returncode == 1
     assert "auv2 exited with code -9" in stderr
     assert not [name for name, pid in pids.items() if alive(pid)]
-    assert not shm.stale_files({domain}, min_age_s=0.0)       # nothing of the mission left in /dev/shm
+    assert not mission_leftovers(domain)                      # nothing of the mission left in /dev/shm
 
 
 def test_a_frozen_controller_ends_the_mission_within_the_stall_timeout_naming_it(tmp_path):
@@ -218,7 +228,7 @@ def test_restart_on_crash_brings_a_killed_controller_back_and_the_mission_passes
     assert m["resent_steps"] >= 1
     assert "resynchronised" in (out / "auv2.log").read_text()
     assert m["funnel_violations"] == 0 and m["min_pair_distance_m"] > 0.4
-    assert not shm.stale_files({m["domain_id"]}, min_age_s=0.0)     # the killed process's files are gone
+    assert not mission_leftovers(m["domain_id"])                  # the killed process's files are gone
 
 
 def test_one_process_bringup_puts_every_controller_in_one_process_and_meets_the_specification(tmp_path):
