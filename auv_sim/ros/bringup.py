@@ -415,11 +415,8 @@ class Mission:
                 finished_at = now
             if finished_at is not None and now - finished_at > 10.0:
                 if monitor.complete():
-                    exp = expected_counts(monitor)
-                    short = {t: f"{self.recorder.received.get(t, 0)}/{n}" for t, n in exp.items()
-                             if t != "/simulator/status" and self.recorder.received.get(t, 0) < n}
                     raise BringupError(f"the simulator finished but the recorder is missing messages "
-                                       f"(recorded/published): {short}")
+                                       f"(recorded/published): {_unrecorded(self.recorder, monitor)}")
                 raise BringupError(f"the simulator finished but the monitor is missing messages: received "
                                    f"{monitor.received}, published {monitor.sim_status}")
         self.wall = time.monotonic() - t_start
@@ -569,12 +566,17 @@ def expected_counts(monitor) -> dict[str, int]:
     return out
 
 
-def _recorded_all(recorder, monitor) -> bool:
+def _unrecorded(recorder, monitor) -> dict[str, str]:
+    """Topics the recorder holds fewer messages of than were published: topic -> "recorded/published"."""
     if recorder is None:
-        return True
+        return {}
     exp = expected_counts(monitor)
     exp.pop("/simulator/status", None)   # still being published while we wait
-    return all(recorder.received.get(t, 0) >= n for t, n in exp.items())
+    return {t: f"{recorder.received.get(t, 0)}/{n}" for t, n in exp.items() if recorder.received.get(t, 0) < n}
+
+
+def _recorded_all(recorder, monitor) -> bool:
+    return not _unrecorded(recorder, monitor)
 
 
 def _check(fleet: Fleet, allow_exit: set[str] = frozenset()) -> None:

@@ -101,15 +101,8 @@ class SensorTopics:
     def publish_sensors(self, deliveries: dict, contacts: list, t0_ns: int, step_ns: int) -> None:
         """One step's sensor messages, vehicle by vehicle (each vehicle's IMU last). Deliveries carry
         acquisition times [s, mission time]; ideal ones are stamped with the step."""
-        stamps: dict[float, int] = {}          # one stamp per distinct acquisition time (ideal: one in all)
-
-        def stamp_of(s: float) -> int:
-            t = stamps.get(s)
-            if t is None:
-                t = stamps[s] = t0_ns + int(round(s * 1e9))
-            return t
-
-        cols = {name: (d.mask.tolist(), d.value.tolist(), [stamp_of(s) for s in np.asarray(d.stamp).ravel().tolist()])
+        cols = {name: (d.mask.tolist(), d.value.tolist(),
+                       [t0_ns + int(round(s * 1e9)) for s in np.asarray(d.stamp).ravel().tolist()])
                 for name, d in deliveries.items()}
         self.step_msgs = [[] for _ in range(self.n)]
         for i, rows in enumerate(self.rows):
