@@ -27,6 +27,7 @@ import numpy as np
 import rclpy
 import rclpy.exceptions
 import rclpy.executors
+from rclpy.signals import SignalHandlerOptions
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseArray, TwistWithCovarianceStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
@@ -281,7 +282,7 @@ def main(args: list[str] | None = None) -> int:
 
     argv = list(args if args is not None else sys.argv)
     standby = STANDBY in remove_ros_args(argv)[1:]
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)    # spin() stops on signals
     try:
         kwargs = {}
         if standby:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
 
 from rclpy.executors import SingleThreadedExecutor
@@ -32,13 +34,34 @@ def make_executor(context=None):
 
 
 def spin(executor, context) -> None:
-    """Run callbacks until ``context`` shuts down (Ctrl-C, ``rclpy.shutdown``).
+    """Run callbacks until ``context`` shuts down (``rclpy.shutdown``) or the process gets SIGINT or SIGTERM.
 
     A blocking ``spin_once`` loop rather than ``executor.spin()``: the EventsExecutor's own ``spin()``
     ran no callbacks in this Jazzy build (rclpy 7.1), while ``spin_once`` works with both executors.
+
+    A signal (Ctrl-C; the bringup stops its processes with SIGINT) ends the loop *between* callbacks, at
+    most ``STOP_POLL_S`` later: raised inside one, as Python's default handler and rclpy's do, it cut a
+    controller's step in the middle, the executor logged it as a FATAL exception in the callback and
+    the publish that followed failed on the shut-down context (seen at the end of every real-time
+    mission on a loaded machine). Handlers live in the main thread only; spun from another thread,
+    the loop ends with the context. Call ``rclpy.init`` with ``SignalHandlerOptions.NO`` so that rclpy
+    does not shut the context down from under a running callback first.
     """
-    while context.ok():
-        executor.spin_once(timeout_sec=0.5)
+    stop: list[int] = []
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, lambda signum, frame: stop.append(signum))
+    try:
+        while context.ok() and not stop:
+            executor.spin_once(timeout_sec=STOP_POLL_S)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+STOP_POLL_S = 0.1
+"""Longest wait of :func:`spin` for a callback before it looks at its stop request again [s]."""
 
 
 def spin_until(executor, done, timeout_s: float, slice_s: float = 0.05) -> bool:

@@ -1,7 +1,10 @@
 """The executor every process spins (auv_formation.ros.executor), and the messages read from and written to
 their CDR bytes (auv_formation.cdr), checked against rclpy's own serializer."""
 
+import os
+import signal
 import struct
+import time
 
 import numpy as np
 import pytest
@@ -11,7 +14,7 @@ from rclpy.serialization import serialize_message
 
 from auv_formation.errors import ConfigError, MeasurementError
 from auv_formation.cdr import pose_array_positions
-from auv_formation.ros.executor import make_executor
+from auv_formation.ros.executor import make_executor, spin
 
 from .helpers import ros_context
 
@@ -47,6 +50,31 @@ def _pose_array(frame: str, points) -> PoseArray:
     m.poses = poses
     return m
 
+
+
+def test_a_signal_during_a_callback_ends_the_spin_after_that_callback_not_inside_it():
+    # The bringup stops its processes with SIGINT; one landing in the middle of a controller's step used to
+    # raise there (a FATAL "exception in callback" in the log, then a publish on a shut-down context).
+    import rclpy
+
+    with ros_context() as (ctx, ex, _):
+        node = rclpy.create_node("stopped", context=ctx)
+        steps = []
+
+        def step():
+            steps.append("begun")
+            os.kill(os.getpid(), signal.SIGINT)     # Ctrl-C while the step runs
+            time.sleep(0.05)                         # Python would run a raising handler here
+            steps.append("finished")
+
+        node.create_timer(0.01, step)
+        ex.add_node(node)
+        before = signal.getsignal(signal.SIGINT)
+        spin(ex, ctx)                                # returns: the stop request ended it
+        assert steps == ["begun", "finished"]
+        assert ctx.ok()
+        assert signal.getsignal(signal.SIGINT) is before
+        node.destroy_node()
 
 @pytest.mark.parametrize("frame", ["", "a", "abc", "auv1/base_link_frd"])  # every string padding
 @pytest.mark.parametrize("k", [0, 1, 4, 7])
