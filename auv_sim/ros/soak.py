@@ -67,10 +67,13 @@ def one_run(out: Path, duration: float, crash_at: float, realtime: bool, timeout
     kinds = [(e["event"], e["vehicle"]) for e in m.get("events", [])]
     if kinds != [("controller_killed", 2), ("controller_restarted", 2)]:
         return False, f"events {kinds}", wall
+    # In real time a late command acts late: its latency is what a loaded machine takes from the loop.
+    latency = (f", command latency p99 {m['command_latency_p99_ms']:.0f} ms"
+               if realtime and m.get("command_latency_p99_ms") is not None else "")
     failed = [name for name, ok in m["spec"]["checks"].items() if not ok]
     if failed:
-        return False, "specification: " + ", ".join(failed), wall
-    return True, f"{m['sim_time_s']:.0f} s in {m['wall_time_s']:.1f} s, {m.get('resent_steps', 0)} steps resent", wall
+        return False, "specification: " + ", ".join(failed) + latency, wall
+    return True, f"{m['sim_time_s']:.0f} s in {m['wall_time_s']:.1f} s, {m.get('resent_steps', 0)} steps resent{latency}", wall
 
 
 def main(args: list[str] | None = None) -> int:
