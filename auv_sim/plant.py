@@ -18,6 +18,7 @@ simulator node of the same scenario integrate exactly the same numbers.
 from __future__ import annotations
 
 import dataclasses
+from collections import deque
 from typing import Callable
 
 import numpy as np
@@ -80,6 +81,10 @@ class FleetPlant:
         self.faults = [(f.vehicle, f.at_s) for f in sc.faults if f.kind == "thrusters_off"]
         self.u = self.plant.input_acceleration(np.zeros((4,) + B + (n,)))
         """Input acceleration the plant holds now (thrusters idle before the first command)."""
+        self.latency_steps = int(round(sc.thrusters.latency / self.dt))
+        """Control steps between a command and the step it acts from (``thrusters.latency_s``)."""
+        self._pending: deque[tuple[int, np.ndarray]] = deque()
+        """Commanded input accelerations that do not act yet, with the step they act from."""
 
     # -- water ---------------------------------------------------------------
     @property
@@ -154,8 +159,15 @@ class FleetPlant:
         return u
 
     def actuate(self, tau: np.ndarray, idle: np.ndarray | None = None) -> np.ndarray:
-        """Hold :meth:`delivered` ``(tau, idle)`` from now on; returns the input acceleration it holds."""
-        self.u = self.plant.input_acceleration(self.delivered(tau, idle))
+        """Hold :meth:`delivered` ``(tau, idle)`` from now on, or with ``thrusters.latency_s`` from that many
+        control steps on (until then the commands before it act); returns the input acceleration held now."""
+        u = self.plant.input_acceleration(self.delivered(tau, idle))
+        if not self.latency_steps:
+            self.u = u
+            return u
+        self._pending.append((self.k + self.latency_steps, u))
+        while self._pending and self._pending[0][0] <= self.k:
+            self.u = self._pending.popleft()[1]
         return self.u
 
     def advance(self, before_substep: Callable[[int], np.ndarray | None] | None = None) -> None:

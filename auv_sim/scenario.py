@@ -56,6 +56,10 @@ class Thrusters:
     """Largest force per body axis X, Y, Z [N]."""
     max_torque: float = 5.0
     """Largest yaw torque [N m]."""
+    latency: float = 0.0
+    """Command latency [s], a whole number of control periods: a command acts this long after the control
+    step it answers (0: at once, as the paper's study assumes; a vehicle's thruster bus, or a loaded
+    computer in real time, adds one or two periods). In real time it adds to what the machine takes."""
 
     def limits(self) -> np.ndarray:
         return np.array([*self.max_force, self.max_torque])
@@ -230,6 +234,11 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
             f"{controller.limits.max_speed:g}: the leader could never fly it (an LBV150 cruises near 0.5 m/s); "
             f"lower the speed or raise the limit")
     check_feasible(trajectory.speed, current.max_speed, plant, min(thrusters.max_force[:2]))
+    period = 1.0 / controller.rate_hz
+    if abs(thrusters.latency / period - round(thrusters.latency / period)) > 1e-9:
+        raise ConfigError(
+            f"thrusters.latency_s = {thrusters.latency:g}: must be a whole number of control periods "
+            f"({period:g} s at controller.rate_hz = {controller.rate_hz:g}), e.g. {period:g} or {2 * period:g}")
     if controller.dims == 2 and abs(trajectory.depth - controller.depth.target) > 1e-9:
         raise ConfigError(
             f"trajectory.depth_m = {trajectory.depth:g} differs from controller.depth.target_m = "
@@ -417,7 +426,8 @@ def sensors_from_section(s: Section) -> SensorsSpec:
 def thrusters_from_section(s: Section) -> Thrusters:
     d = Thrusters()
     t = Thrusters(max_force=s.numbers("max_force_n", list(d.max_force), length=3, low=0, low_open=True, unit="N"),
-                  max_torque=s.number("max_torque_nm", d.max_torque, low=0, low_open=True, unit="N m"))
+                  max_torque=s.number("max_torque_nm", d.max_torque, low=0, low_open=True, unit="N m"),
+                  latency=s.number("latency_s", d.latency, low=0, unit="s"))
     s.close()
     return t
 

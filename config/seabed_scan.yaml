@@ -55,3 +55,9 @@ current:
   direction_swing_deg: 60.0
   period_s: [60.0, 400.0]
   mean_direction_deg: null   # drawn from the seed
+
+thrusters:               # what the thrusters give, whatever is asked (LBV150 class)
+  max_force_n: [30.0, 30.0, 30.0]
+  max_torque_nm: 5.0
+  latency_s: 0.0         # a command acts this long after the step it answers (whole control periods);
+                         # the loop keeps its spec at 0.04 and breaks at 0.08 (docs/robustness.md)

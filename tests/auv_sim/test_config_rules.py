@@ -48,6 +48,10 @@ RULES = {
         {"initial": {"positions_m": [[0, 0, 10], [0.1, 0.1, 10], [0.5, -0.5, 10], [-0.5, -0.5, 10], [-0.5, 0.5, 10]]}},
         r"initial configuration: edge \(0, 1\) starts 0\.141 m apart, outside its initial funnel \(0\.4 m, 4\.0 m\).*initial\.positions_m"),
     "physics rate not a multiple of the control rate": ({"physics_rate_hz": 30}, r"physics_rate_hz.*whole multiple"),
+    "thruster latency not a whole number of control periods": (
+        {"thrusters": {"latency_s": 0.05}},
+        r"thrusters\.latency_s = 0\.05: must be a whole number of control periods \(0\.04 s at controller\.rate_hz = 25\), "
+        r"e\.g\. 0\.04 or 0\.08"),
     "mission faster than the thrusters hold into the current": (
         {"trajectory": {"speed_mps": 0.9}},
         r"trajectory\.speed_mps = 0\.9 with current\.max_speed_mps = 0\.3: .*1\.2 m/s through the water, more than the "

@@ -1,0 +1,37 @@
+"""The fleet plant's thrusters: limits and command latency."""
+
+import numpy as np
+import pytest
+
+from auv_formation.errors import ConfigError
+from auv_sim.plant import FleetPlant
+from auv_sim.scenario import load_scenario
+
+
+def test_a_thruster_latency_holds_each_command_back_by_whole_control_periods():
+    sc = load_scenario(None, {"thrusters": {"latency_s": 0.08}})       # two periods at 25 Hz
+    fleet = FleetPlant(sc)
+    fleet.prepare(4)
+    commands = [np.full((4, sc.n), f) for f in (1.0, 2.0, 3.0, 4.0)]
+    held = []
+    for tau in commands:
+        held.append(fleet.actuate(tau).copy())
+        fleet.advance()
+    acting = lambda tau: fleet.plant.input_acceleration(fleet.delivered(tau))   # noqa: E731
+    idle = acting(np.zeros((4, sc.n)))
+    assert np.array_equal(held[0], idle) and np.array_equal(held[1], idle)    # nothing acts before step 2
+    assert np.array_equal(held[2], acting(commands[0]))
+    assert np.array_equal(held[3], acting(commands[1]))
+
+
+def test_without_latency_a_command_acts_in_the_step_it_answers():
+    sc = load_scenario(None)
+    fleet = FleetPlant(sc)
+    fleet.prepare(1)
+    tau = np.full((4, sc.n), 2.0)
+    assert np.array_equal(fleet.actuate(tau), fleet.plant.input_acceleration(fleet.delivered(tau)))
+
+
+def test_a_latency_between_control_periods_is_refused_with_the_nearest_ones():
+    with pytest.raises(ConfigError, match=r"thrusters\.latency_s = 0\.06: .*whole number of control periods"):
+        load_scenario(None, {"thrusters": {"latency_s": 0.06}})
