@@ -63,7 +63,8 @@ class Law:
 
 
 LAWS = {law.name: law for law in (
-    Law("ppc", prescribed=True, additions=True, give_up=True, gains=("k_E", "k_P", "k_V", "k_I", "k_F", "k_Vi")),
+    Law("ppc", prescribed=True, additions=True, give_up=True,
+        gains=("k_E", "k_E_neighbours", "k_P", "k_V", "k_I", "k_F", "k_Vi")),
     Law("paper", prescribed=True, additions=False, give_up=False, gains=("k_E", "k_P", "k_V")),
     Law("gradient", prescribed=False, additions=True, give_up=False, gains=("k_G", "k_P", "k_V", "k_I", "k_F", "k_Vi")),
 )}
@@ -79,6 +80,12 @@ class Gains:
 
     k_E: float = option(0.005, "k_E", low=0, low_open=True)
     """Distance-law gain [m^2/s] (paper: 1, continuous time)."""
+    k_E_neighbours: float = option(0.0, "k_E_neighbours", low=0)
+    """k_E is the gain of a vehicle with up to this many neighbours; one with more divides it by
+    (neighbours / k_E_neighbours), so its summed distance stiffness stays that of this many edges and the
+    sampled loop keeps its margin for late commands whatever the graph (0: k_E for every vehicle). Each
+    vehicle counts its own neighbours: decentralized. Scaling a vehicle's rows of ``-k_E R^T Xi_E E`` by
+    a positive factor keeps the paper's Lyapunov argument (``R K R^T`` is positive semidefinite)."""
     k_P: float = option(1.0, "k_P", low=0, low_open=True)
     """Leader position gain [1/s] (paper: 5)."""
     k_V: float = option(14.0, "k_V", low=0, low_open=True)
@@ -336,8 +343,8 @@ def formation_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.nd
         Which measurements are usable; the others contribute nothing (their values must still be finite).
     d_star, rho_lo, rho_hi : (H,)
         Desired distance and funnel widths of each half-edge's edge [m].
-    k_E : float
-        Gain [m^2/s].
+    k_E : float or (H,)
+        Gain [m^2/s], one for every half-edge or per half-edge (its owner's).
     S : (n, H)
         Owner matrix from :func:`segment_matrix`.
 
@@ -626,10 +633,22 @@ class FormationController:
         self._lead_h = (self.owner == self._leader_idx[0]) if self._leader_idx.size else None
         """The leader's own half-edges (its pace reads their errors)."""
         self.law = LAWS[spec.law]
+        self.k_E = self._distance_gain()
+        """The distance-law gain of each half-edge, its owner's (:attr:`Gains.k_E_neighbours`) [m^2/s]."""
         # The paper's leader tracks p_d(t) on the clock: no pace.
         pace = spec.pace if self.law.additions else dataclasses.replace(spec.pace, enabled=False)
         self.pace = Pace(trajectory, pace, self.batch_shape) if self._li is not None else None
         self.reset()
+
+    def _distance_gain(self) -> float | np.ndarray:
+        """k_E, or per half-edge ``k_E min(1, k_E_neighbours / neighbours of its owner)`` (law ``ppc``)."""
+        gains = self.spec.gains
+        if not (self.law.additions and gains.k_E_neighbours > 0 and self.owner.size):
+            return gains.k_E
+        degree = np.bincount(self.owner, minlength=self.n)[self.owner]
+        if degree.max() <= gains.k_E_neighbours:
+            return gains.k_E
+        return gains.k_E * np.fmin(1.0, gains.k_E_neighbours / degree)
 
     def reset(self) -> None:
         """Forget the velocity funnels' initial widths and the integrators (e.g. after a restart)."""
@@ -710,7 +729,7 @@ class FormationController:
         if give_up > 0.0 and self._any_given_up:
             rel_ok = ~self.given_up if rel_ok is None else rel_ok & ~self.given_up
         if law.prescribed:
-            v_d, e = formation_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, rho_lo, rho_hi, gains.k_E, self.S)
+            v_d, e = formation_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, rho_lo, rho_hi, self.k_E, self.S)
         else:
             v_d, e = gradient_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, gains.k_G, self.S)
         if self._any_given_up:

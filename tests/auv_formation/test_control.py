@@ -7,7 +7,7 @@ from auv_formation.control import (ControllerSpec, DepthSpec, FormationControlle
                                    VelocityFunnelSpec, depth_pid, formation_velocity, phasor, rotate, segment_matrix,
                                    yaw_torque)
 from auv_formation.errors import ConfigError
-from auv_formation.formation import square
+from auv_formation.formation import lattice, square
 from auv_formation.performance import DistanceFunnel, modulated_distance_error
 from auv_formation.trajectory import StraightLine
 
@@ -179,6 +179,30 @@ def test_one_vehicle_controller_matches_its_row_of_the_fleet_controller():
                               position=m.position[i:i + 1])
             tau_i, _ = single.step(t, mi)
             np.testing.assert_allclose(tau_i[0], tau_f[i], atol=1e-12)
+
+
+def test_a_vehicle_with_more_neighbours_than_k_E_neighbours_divides_its_distance_gain_by_the_excess():
+    # A lattice vehicle with 6 neighbours would sum 6 edges' stiffness: k_E_neighbours = 4 gives it 4/6 of k_E,
+    # so its distance term is 4/6 of the plain law's; vehicles with up to 4 neighbours are unchanged.
+    f = lattice(10, 1.5)
+    owner, other, row = f.graph.half_edges()
+    degree = np.bincount(owner, minlength=f.n)
+    assert degree.max() > 4 and degree.min() <= 4
+    p = f.q + np.random.default_rng(2).normal(scale=0.05, size=f.q.shape)
+    psi = np.zeros(f.n)
+    _, _, _, rel = body_measurements(f, p, psi)
+    rel3 = np.concatenate([rel, np.zeros((len(rel), 1))], axis=1)
+    m = Measurements(rel=rel3, nu=np.zeros((f.n, 4)), depth=np.full(f.n, 10.0), heading=psi,
+                     position=np.concatenate([p, np.full((f.n, 1), 10.0)], axis=1))
+    v = {}
+    for cap in (4.0, 0.0):
+        ctrl = FormationController(ControllerSpec(gains=Gains(k_E_neighbours=cap, k_I=0.0, k_F=0.0)), owner,
+                                   f.d_star()[row], np.arange(f.n) == f.leader, trajectory=STRAIGHT)
+        v[cap] = ctrl.step(0.0, m)[1].v_d
+    followers = np.arange(f.n) != f.leader               # (the leader's v_d also carries its tracking)
+    scale = np.fmin(1.0, 4.0 / degree)
+    np.testing.assert_allclose(v[4.0][followers], (v[0.0] * scale[:, None])[followers], atol=1e-12)
+    assert not np.allclose(v[4.0], v[0.0])
 
 
 def _stretched(f, psi, edge, by):
