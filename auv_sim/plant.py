@@ -6,7 +6,7 @@ its thrusters (limits, scripted faults) and its sensors, all seeded from the sce
 * :meth:`FleetPlant.measure` (ideal sensors) or :meth:`FleetPlant.sample` (noise, bias, latency, rate,
   dropout) give what the vehicles' sensors read now;
 * :meth:`FleetPlant.actuate` turns commanded wrenches into what the thrusters deliver (saturated, zero
-  for dead thrusters or an idle vehicle);
+  for dead thrusters or an idle vehicle, ``thrusters.latency_s`` late);
 * :meth:`FleetPlant.advance` integrates one control period with fixed-step RK4 (zero-order hold), in
   ``substeps`` physics steps, optionally taking new commands before each (real time).
 
