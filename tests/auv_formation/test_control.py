@@ -189,11 +189,7 @@ def test_a_vehicle_with_more_neighbours_than_k_E_neighbours_divides_its_distance
     degree = np.bincount(owner, minlength=f.n)
     assert degree.max() > 4 and degree.min() <= 4
     p = f.q + np.random.default_rng(2).normal(scale=0.05, size=f.q.shape)
-    psi = np.zeros(f.n)
-    _, _, _, rel = body_measurements(f, p, psi)
-    rel3 = np.concatenate([rel, np.zeros((len(rel), 1))], axis=1)
-    m = Measurements(rel=rel3, nu=np.zeros((f.n, 4)), depth=np.full(f.n, 10.0), heading=psi,
-                     position=np.concatenate([p, np.full((f.n, 1), 10.0)], axis=1))
+    m = fleet_measurements(f, p, np.zeros(f.n))
     v = {}
     for cap in (4.0, 0.0):
         ctrl = FormationController(ControllerSpec(gains=Gains(k_E_neighbours=cap, k_I=0.0, k_F=0.0)), owner,
