@@ -157,6 +157,69 @@ class YawSpec:
 
 
 @dataclass(frozen=True)
+class PredictorSpec:
+    """Latency compensation of the velocity loop: a Smith predictor on the vehicle's own commands.
+
+    A command acts some time after the measurements it answers (the middleware, a loaded computer,
+    thruster spin-up). The sampled velocity loop keeps its funnels with one control period of such
+    latency and breaks with two (docs/robustness.md). With a horizon of L periods the loop does not see
+    the measured velocity ``nu`` but ``nu + c``, with ``c`` the velocity change that the vehicle's last L
+    commands have yet to cause, from a model per body axis ``m nu' = tau - (d + 2 d_q |nu|) nu``
+    (Table 1's surge, sway (and heave) inertia and damping, linearised at the measured speed)::
+
+        c_{k+1} = a c_k + b (tau_k - tau_{k-L}),   a = exp(-d T / m),   b = (1 - a) / d
+
+    (T the control period; the zero-order hold of the model, so c vanishes while the command is held
+    and the loop's equilibrium is the plain law's). It uses the vehicle's own commands only:
+    decentralized. A real-time controller predicts across ``horizon_s``; a lockstep one (the ROS
+    lockstep bringup, the in-process study), whose simulator waits for every command, across
+    ``lockstep_horizon_s`` (0: the plain law, unless a study flies ``thrusters.latency_s``)."""
+
+    horizon: float = option(0.08, "horizon_s", low=0, unit="s")
+    """Latency a real-time controller predicts across [s], a whole number of control periods (0: off)."""
+    lockstep_horizon: float = option(0.0, "lockstep_horizon_s", low=0, unit="s")
+    """The same for a lockstep controller [s] (its commands act on the step they answer)."""
+    mass: tuple[float, float, float] = option((9.7532, 8.6636, 10.898), "mass_kg", "numbers", length=3, low=0,
+                                              low_open=True, unit="kg")
+    """Mass plus added mass along surge, sway, heave [kg] (Table 1: m - X_udot, ...)."""
+    damping: tuple[float, float, float] = option((8.604, 18.1106, 17.1828), "damping_n_s_per_m", "numbers",
+                                                 length=3, low=0, unit="N s/m")
+    """Linear damping along surge, sway, heave [N s/m] (Table 1: -X_u, -Y_v, -Z_w)."""
+    quadratic_damping: tuple[float, float, float] = option((17.8534, 1.0594, 3.6482), "quadratic_damping_n_s2_per_m2",
+                                                           "numbers", length=3, low=0, unit="N s^2/m^2")
+    """Quadratic damping along surge, sway, heave [N s^2/m^2] (Table 1: -X_|u|u, ...): the model is
+    linearised at the measured speed, ``d + 2 d_q |nu|``."""
+
+    def __post_init__(self) -> None:
+        validate(self, "predictor")
+
+    def steps(self, rate_hz: float, realtime: bool) -> int:
+        """The horizon in control periods of a real-time (else a lockstep) controller."""
+        return int(round((self.horizon if realtime else self.lockstep_horizon) * rate_hz))
+
+    def coefficients(self, rate_hz: float, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) per formation axis of the zero-order-hold model linearised at ``speed`` (..., dims) [m/s]
+        (see the class docstring)."""
+        dims = speed.shape[-1]
+        m = np.asarray(self.mass[:dims], dtype=float)
+        d = np.asarray(self.damping[:dims], dtype=float) + 2.0 * np.asarray(self.quadratic_damping[:dims]) * speed
+        a = np.exp(-(d / m) / rate_hz)
+        # b = (1 - a) / d, and T / m in the limit d -> 0 (no damping).
+        safe = np.where(d > 0, d, 1.0)
+        b = np.where(d > 0, -np.expm1(-(d / m) / rate_hz) / safe, 1.0 / (rate_hz * m))
+        return a, b
+
+
+def check_whole_periods(value: float, field: str, rate_hz: float) -> None:
+    """Raise unless ``value`` [s] is a whole number of control periods at ``rate_hz``."""
+    period = 1.0 / rate_hz
+    if abs(value / period - round(value / period)) > 1e-9:
+        raise ConfigError(
+            f"{field} = {value:g}: must be a whole number of control periods "
+            f"({period:g} s at controller.rate_hz = {rate_hz:g}), e.g. {period:g} or {2 * period:g}")
+
+
+@dataclass(frozen=True)
 class DepthSpec:
     """Depth PID for planar formations (paper: "stabilized close to 10 m by an independent fixed-gain PID")."""
 
@@ -295,6 +358,7 @@ class ControllerSpec:
     measurements: ConditionerSpec = section(ConditionerSpec, "measurements")
     avoidance: AvoidanceSpec = section(AvoidanceSpec, "avoidance")
     pace: PaceSpec = section(PaceSpec, "pace")
+    predictor: PredictorSpec = section(PredictorSpec, "predictor")
 
     def check_avoidance(self) -> None:
         """Raise unless the avoidance radius exceeds the safety distance (call after the funnel checks)."""
@@ -308,6 +372,8 @@ class ControllerSpec:
             raise ConfigError(f"controller.dims = {self.dims!r}: must be 2 (planar, depth PID) or 3")
         validate(self, "controller")
         self.check_law_gains()
+        check_whole_periods(self.predictor.horizon, "controller.predictor.horizon_s", self.rate_hz)
+        check_whole_periods(self.predictor.lockstep_horizon, "controller.predictor.lockstep_horizon_s", self.rate_hz)
 
     def check_law_gains(self) -> None:
         """Raise when a gain that the chosen law does not read is set (differs from its default)."""
@@ -592,11 +658,14 @@ class FormationController:
     upstream : (H,) bool or None
         Half-edges whose neighbour is closer to the leader (:meth:`Graph.upstream`): the ``k_F``
         feedforward copies the motion of those neighbours only (None: all neighbours).
+    realtime : bool
+        The commands may act late (a real-time controller): the velocity loop predicts across
+        ``spec.predictor.horizon_s``, else across its ``lockstep_horizon_s`` (:class:`PredictorSpec`).
     """
 
     def __init__(self, spec: ControllerSpec, owner: np.ndarray, d_star: np.ndarray, leader: np.ndarray,
                  trajectory: Trajectory | None = None, batch_shape: tuple[int, ...] = (),
-                 upstream: np.ndarray | None = None) -> None:
+                 upstream: np.ndarray | None = None, realtime: bool = False) -> None:
         self.spec = spec
         self.owner = np.asarray(owner, dtype=np.intp)
         self.leader = np.asarray(leader, dtype=bool)
@@ -633,6 +702,8 @@ class FormationController:
         self._lead_h = (self.owner == self._leader_idx[0]) if self._leader_idx.size else None
         """The leader's own half-edges (its pace reads their errors)."""
         self.law = LAWS[spec.law]
+        self.horizon = spec.predictor.steps(spec.rate_hz, realtime)
+        """Periods the velocity loop predicts across (:class:`PredictorSpec`)."""
         self.k_E = self._distance_gain()
         """The distance-law gain of each half-edge, its owner's (:attr:`Gains.k_E_neighbours`) [m^2/s]."""
         # The paper's leader tracks p_d(t) on the clock: no pace.
@@ -674,6 +745,11 @@ class FormationController:
         self._any_outside = False
         self._any_given_up = False
         self.last_t: float | None = None
+        self.lag = np.zeros(shape + (self._dims,))
+        """The predictor's ``c``: velocity change the commands in flight have yet to cause [m/s, body axes]."""
+        self._sent = np.zeros((max(self.horizon, 1),) + shape + (self._dims,))
+        """The last L (horizon) commanded forces, a ring indexed by step count [N, body axes]."""
+        self._steps = 0
         self.p_ref: np.ndarray | None = None
         """The leader's last reference position (*B, 3) [m, NED] (None: not a leader, or no step yet)."""
         if self.pace is not None:
@@ -794,6 +870,7 @@ class FormationController:
             v_d = limit_norm(v_d, spec.limits.max_speed)
         nu = m.nu
         v_err = nu[..., :d] - v_d
+        v_law = v_err + self.lag if self.horizon else v_err     # the predicted error (PredictorSpec)
         if self.rho_v0 is None:
             # Paper, step 4: initial velocity errors strictly inside the funnels.
             vf = spec.velocity_funnel
@@ -802,9 +879,9 @@ class FormationController:
             self.t_v0 = t
         rho_v = self.velocity_funnel(t)
         tau = np.empty(nu.shape)
-        tau[..., :d] = velocity_force(v_err, rho_v, gains.k_V)
+        tau[..., :d] = velocity_force(v_law, rho_v, gains.k_V)
         if k_I > 0.0 or k_Vi > 0.0:
-            tracking = np.abs(v_err) < self._rho_v_inf       # the integrators learn only from these axes
+            tracking = np.abs(v_law) < self._rho_v_inf       # the integrators learn only from these axes
         if k_I > 0.0:
             # (an elementwise and of the axes: a third of the cost of tracking.all(axis=-1) on these sizes)
             self._following = tracking[..., 0] & tracking[..., 1] if d == 2 else tracking.all(axis=-1)
@@ -816,7 +893,7 @@ class FormationController:
             active = (np.abs(tau[..., :d]) < self._limits[:d]) & tracking
             if health is not None:
                 active = active & (health.dvl_ok & health.imu_ok)[..., None]
-            vi = self.velocity_force_integral - (k_Vi * dt) * v_err * active
+            vi = self.velocity_force_integral - (k_Vi * dt) * v_law * active
             lim = self._limits[:d]
             self.velocity_force_integral = np.fmin(np.fmax(vi, -lim), lim)
             tau[..., :d] += self.velocity_force_integral
@@ -831,7 +908,20 @@ class FormationController:
         saturate(tau, self._limits)
         if health is not None:
             tau *= health.axis_mask()
+        if self.horizon:
+            self._predict(tau[..., :d], np.abs(nu[..., :d]))
         return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, rel_ok, p_d, v_ref, s_ref)
+
+    def _predict(self, sent: np.ndarray, speed: np.ndarray) -> None:
+        """Advance the predictor by the forces just commanded (``c_{k+1} = a c_k + b (tau_k - tau_{k-L})``),
+        its model linearised at the measured ``speed`` [m/s]."""
+        a, b = self.spec.predictor.coefficients(self.spec.rate_hz, speed)
+        ring = self._sent
+        slot = self._steps % len(ring)            # holds tau_{k-L}, the oldest of the ring
+        self.lag *= a
+        self.lag += b * (sent - ring[slot])
+        ring[slot] = sent
+        self._steps += 1
 
     def _reference(self, t: float, m: Measurements, e: np.ndarray, rel_ok: np.ndarray | None, health
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

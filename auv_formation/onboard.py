@@ -66,11 +66,11 @@ class NodeConfig:
 
     def core(self) -> FormationController:
         """The law for this one vehicle (its half-edges are its measured neighbours; the leader paces its
-        own trajectory)."""
+        own trajectory; a real-time controller predicts across its commands' latency)."""
         k = len(self.neighbours)
         return FormationController(self.spec, np.zeros(k, dtype=np.intp), np.asarray(self.d_star),
                                    np.array([self.leader]), trajectory=self.trajectory if self.leader else None,
-                                   upstream=self.upstream)
+                                   upstream=self.upstream, realtime=not self.lockstep)
 
 
 def plain(v: Any) -> Any:

@@ -15,7 +15,7 @@ import numpy as np
 
 from auv_formation import streams
 from auv_formation.config import Section, load_yaml
-from auv_formation.control import ControllerSpec
+from auv_formation.control import ControllerSpec, check_whole_periods
 from auv_formation.errors import ConfigError, GraphError
 from auv_formation.formation import GRAPHS, Formation, explicit, lattice, ring, square
 from auv_formation.params import controller_from_section, trajectory_from_section
@@ -234,11 +234,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
             f"{controller.limits.max_speed:g}: the leader could never fly it (an LBV150 cruises near 0.5 m/s); "
             f"lower the speed or raise the limit")
     check_feasible(trajectory.speed, current.max_speed, plant, min(thrusters.max_force[:2]))
-    period = 1.0 / controller.rate_hz
-    if abs(thrusters.latency / period - round(thrusters.latency / period)) > 1e-9:
-        raise ConfigError(
-            f"thrusters.latency_s = {thrusters.latency:g}: must be a whole number of control periods "
-            f"({period:g} s at controller.rate_hz = {controller.rate_hz:g}), e.g. {period:g} or {2 * period:g}")
+    check_whole_periods(thrusters.latency, "thrusters.latency_s", controller.rate_hz)
     if controller.dims == 2 and abs(trajectory.depth - controller.depth.target) > 1e-9:
         raise ConfigError(
             f"trajectory.depth_m = {trajectory.depth:g} differs from controller.depth.target_m = "

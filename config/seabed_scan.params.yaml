@@ -27,6 +27,12 @@
     avoidance: {radius_m: 0.6, gain: 0.2, min_gap_m: 0.02}
     pace: {enabled: true, edge_slow: 0.4, edge_stop: 0.8, track_slow_m: 0.15, track_stop_m: 0.45, response_s: 1.0,
       max_turn_rate_dps: 20.0, lookahead_s: 4.0}
+    predictor:
+      horizon_s: 0.08
+      lockstep_horizon_s: 0.0
+      mass_kg: [9.7532, 8.6636, 10.898]
+      damping_n_s_per_m: [8.604, 18.1106, 17.1828]
+      quadratic_damping_n_s2_per_m2: [17.8534, 1.0594, 3.6482]
     trajectory:
       kind: compass_box
       speed_mps: 0.5

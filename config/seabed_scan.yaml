@@ -36,6 +36,12 @@ controller:
   yaw: {k_psi: 1.0, k_r: 0.6, blend_speed_mps: 0.1}
   depth: {target_m: 10.0, k_p: 40.0, k_i: 8.0, k_d: 30.0, integral_limit_n: 5.0}
   limits: {max_speed_mps: 1.0, max_force_n: [30.0, 30.0, 30.0], max_torque_nm: 5.0}
+  predictor:             # latency compensation of the velocity loop from the vehicle's own commands (docs/control.md)
+    horizon_s: 0.08          # real time: commands may act up to two periods late
+    lockstep_horizon_s: 0.0  # lockstep (and in process): the simulator waits for every command
+    mass_kg: [9.7532, 8.6636, 10.898]               # Table 1: surge, sway, heave, with added mass
+    damping_n_s_per_m: [8.604, 18.1106, 17.1828]     # Table 1: linear
+    quadratic_damping_n_s2_per_m2: [17.8534, 1.0594, 3.6482]
 
 trajectory:
   kind: compass_box

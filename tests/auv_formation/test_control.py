@@ -258,3 +258,53 @@ def test_drift_integrator_does_not_learn_while_the_vehicle_lags_its_command():
     ctrl.step(0.4, m)
     ctrl.step(0.44, m)
     assert np.abs(ctrl.velocity_integral[1:]).max() > 0
+
+
+def test_the_predictor_feeds_the_law_the_velocity_that_the_commands_in_flight_have_yet_to_add():
+    # Horizon L = 2 periods: the lag is v_now - v_late of two copies of the linear model m v' = tau - d v,
+    # one driven by each command at once and one by the same commands L periods late; and the law acts
+    # exactly as the plain law would on the measured velocity plus that lag. (Without the quadratic
+    # damping, so the model is linear and the two copies are exact.)
+    from auv_formation.control import PredictorSpec
+
+    pred = PredictorSpec(lockstep_horizon=0.08, quadratic_damping=(0.0, 0.0, 0.0))
+    gains = Gains(k_I=0.0, k_F=0.0)
+    f, owner, other, row, ctrl = make_controller(gains=gains, predictor=pred)
+    plain = make_controller(gains=gains)[-1]
+    _, p, psi = framework(seed=4)
+    rng = np.random.default_rng(5)
+    m_ax, d_ax = np.array(pred.mass[:2]), np.array(pred.damping[:2])
+    a = np.exp(-d_ax / m_ax / 25.0)
+    b = (1.0 - a) / d_ax
+    v_now = np.zeros((5, 2))
+    v_late = np.zeros((5, 2))
+    sent = []
+    for k in range(12):
+        m = fleet_measurements(f, p, psi, nu=rng.normal(scale=0.1, size=(5, 4)))
+        shifted = fleet_measurements(f, p, psi, nu=m.nu.copy())
+        shifted.nu[:, :2] += ctrl.lag
+        tau, st = ctrl.step(0.04 * k, m)
+        tau_plain, _ = plain.step(0.04 * k, shifted)
+        np.testing.assert_allclose(tau, tau_plain, atol=1e-9)
+        np.testing.assert_allclose(st.v_err, m.nu[:, :2] - st.v_d, atol=1e-12)   # the status: the measured error
+        sent.append(tau[:, :2].copy())
+        v_now = a * v_now + b * sent[-1]
+        v_late = a * v_late + b * (sent[-3] if k >= 2 else 0.0)
+        np.testing.assert_allclose(ctrl.lag, v_now - v_late, atol=1e-12)
+    assert np.abs(ctrl.lag).max() > 1e-3
+
+
+def test_a_held_command_leaves_no_predicted_lag_in_steady_state():
+    # The model is the zero-order hold of m v' = tau - d v: once the late copy receives the same command,
+    # the lag decays with the model's own time constant (m / d, under 1.2 s), so the equilibrium is the plain law's.
+    from auv_formation.control import PredictorSpec
+
+    f, owner, other, row, ctrl = make_controller(gains=Gains(k_I=0.0, k_F=0.0), predictor=PredictorSpec(lockstep_horizon=0.12))
+    held = np.array([[5.0, -3.0]] * 5)
+    speed = np.array([[0.4, 0.2]] * 5)
+    for _ in range(3):
+        ctrl._predict(held, speed)
+    assert np.abs(ctrl.lag).min() > 0.01                 # three commands in flight
+    for _ in range(400):                                # 16 s
+        ctrl._predict(held, speed)
+    assert np.abs(ctrl.lag).max() < 1e-5

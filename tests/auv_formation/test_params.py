@@ -62,3 +62,14 @@ def test_the_schema_refuses_unknown_keys_and_bad_values_naming_the_field():
         controller_from_section(Section({"gains": {"k_Ee": 1.0}}, "controller"))
     with pytest.raises(ConfigError, match=r"controller\.limits\.max_force_n: need exactly 3 numbers, got 2"):
         controller_from_section(Section({"limits": {"max_force_n": [1.0, 2.0]}}, "controller"))
+
+
+def test_a_real_time_controller_node_predicts_across_its_commands_latency_and_a_lockstep_one_does_not():
+    # In lockstep the simulator waits for every command, so there is no latency to predict (the plain law,
+    # as in the in-process study); in real time the node predicts across controller.predictor.horizon_s.
+    sc = load_scenario(None)
+    for lockstep, periods in ((True, 0), (False, round(sc.controller.predictor.horizon * sc.controller.rate_hz))):
+        cfg = read_node_config(node_getter(ros_parameters(sc, lockstep=lockstep), "auv1"))
+        assert cfg.lockstep is lockstep
+        assert cfg.core().horizon == periods
+    assert periods == 2

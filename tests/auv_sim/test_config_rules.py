@@ -52,6 +52,12 @@ RULES = {
         {"thrusters": {"latency_s": 0.05}},
         r"thrusters\.latency_s = 0\.05: must be a whole number of control periods \(0\.04 s at controller\.rate_hz = 25\), "
         r"e\.g\. 0\.04 or 0\.08"),
+    "predictor horizon not a whole number of control periods": (
+        {"controller": {"predictor": {"lockstep_horizon_s": 0.1}}},
+        r"controller\.predictor\.lockstep_horizon_s = 0\.1: must be a whole number of control periods \(0\.04 s at "
+        r"controller\.rate_hz = 25\)"),
+    "negative predictor inertia": ({"controller": {"predictor": {"mass_kg": [9.75, -8.66, 10.9]}}},
+                                   r"controller\.predictor\.mass_kg.*-8\.66"),
     "mission faster than the thrusters hold into the current": (
         {"trajectory": {"speed_mps": 0.9}},
         r"trajectory\.speed_mps = 0\.9 with current\.max_speed_mps = 0\.3: .*1\.2 m/s through the water, more than the "

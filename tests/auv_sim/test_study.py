@@ -164,19 +164,25 @@ def test_without_the_accelerometer_a_slow_late_dvl_breaks_the_velocity_funnels_a
     assert not m["spec"]["passed"]
 
 
-def test_one_control_period_of_thruster_latency_keeps_the_specification_and_two_break_it():
-    # The loop's delay margin (docs/robustness.md, real time): commands acting 40 ms late (what a real-time
-    # mission on an idle machine sees) keep every funnel; 80 ms late, the leader's sway and yaw build up
-    # into a +-30 N limit cycle that drags the formation out of its funnels (measured on 40 s: 240
-    # velocity-funnel samples, 24 % of samples saturated).
+def test_one_period_of_thruster_latency_keeps_the_specification_two_break_it_and_the_predictor_restores_it():
+    # The loop's delay margin (docs/robustness.md, real time): commands acting 40 ms late keep every funnel;
+    # 80 ms late, the leader's sway and yaw build up into a +-30 N limit cycle that drags the formation out
+    # of its funnels (measured on 40 s: 240 velocity-funnel samples, 24 % of samples saturated). The
+    # predictor across those two periods (what a real-time controller runs) keeps the specification.
     late = {}
-    for latency in (0.04, 0.08):
-        late[latency], _ = run_study(load_scenario(None, {"duration_s": 40, "thrusters": {"latency_s": latency}}))
-    assert late[0.04]["spec"]["passed"]
-    assert late[0.04]["saturated_share"] == 0.0
-    assert late[0.08]["velocity_funnel_violations"] > 0 and late[0.08]["funnel_violations"] > 0
-    assert late[0.08]["saturated_share"] > 0.1
-    assert not late[0.08]["spec"]["passed"]
+    for latency, horizon in ((0.04, 0.0), (0.08, 0.0), (0.08, 0.08)):
+        sc = load_scenario(None, {"duration_s": 40, "thrusters": {"latency_s": latency},
+                                  "controller": {"predictor": {"lockstep_horizon_s": horizon}}})
+        late[latency, horizon], _ = run_study(sc)
+    assert late[0.04, 0.0]["spec"]["passed"]
+    assert late[0.04, 0.0]["saturated_share"] == 0.0
+    plain = late[0.08, 0.0]
+    assert plain["velocity_funnel_violations"] > 0 and plain["funnel_violations"] > 0
+    assert plain["saturated_share"] > 0.1
+    assert not plain["spec"]["passed"]
+    predicted = late[0.08, 0.08]
+    assert predicted["spec"]["passed"]
+    assert predicted["saturated_share"] == 0.0
 
 
 def test_a_stopped_leader_does_not_make_the_fleet_collide():
