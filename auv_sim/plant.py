@@ -83,8 +83,12 @@ class FleetPlant:
         """Input acceleration the plant holds now (thrusters idle before the first command)."""
         self.latency_steps = int(round(sc.thrusters.latency / self.dt))
         """Control steps between a command and the step it acts from (``thrusters.latency_s``)."""
+        self.jitter_steps = int(round(sc.thrusters.jitter / self.dt)) if sc.thrusters.jitter_share > 0 else 0
+        """Up to this many steps later still, for a share of the steps (``thrusters.jitter_s``)."""
+        self._jitter_rng = np.random.default_rng(seeds[0] + 5)
         self._pending: deque[tuple[int, np.ndarray]] = deque()
         """Commanded input accelerations that do not act yet, with the step they act from."""
+        self._last_due = 0
 
     # -- water ---------------------------------------------------------------
     @property
@@ -159,13 +163,18 @@ class FleetPlant:
         return u
 
     def actuate(self, tau: np.ndarray, idle: np.ndarray | None = None) -> np.ndarray:
-        """Hold :meth:`delivered` ``(tau, idle)`` from now on, or with ``thrusters.latency_s`` from that many
-        control steps on (until then the commands before it act); returns the input acceleration held now."""
+        """Hold :meth:`delivered` ``(tau, idle)`` from now on, or with ``thrusters.latency_s`` (and
+        ``jitter_s``) from that many control steps on (until then the commands before it act); returns the
+        input acceleration held now."""
         u = self.plant.input_acceleration(self.delivered(tau, idle))
-        if not self.latency_steps:
+        if not (self.latency_steps or self.jitter_steps):
             self.u = u
             return u
-        self._pending.append((self.k + self.latency_steps, u))
+        due = self.k + self.latency_steps
+        if self.jitter_steps and self._jitter_rng.random() < self.sc.thrusters.jitter_share:
+            due += int(self._jitter_rng.integers(1, self.jitter_steps + 1))
+        self._last_due = due = max(due, self._last_due)          # commands act in order
+        self._pending.append((due, u))
         while self._pending and self._pending[0][0] <= self.k:
             self.u = self._pending.popleft()[1]
         return self.u

@@ -60,6 +60,12 @@ class Thrusters:
     """Command latency [s], a whole number of control periods: a command acts this long after the control
     step it answers (0: at once, as the paper's study assumes; a vehicle's thruster bus, or a loaded
     computer in real time, adds one or two periods). In real time it adds to what the machine takes."""
+    jitter: float = 0.0
+    """Up to this much later still [s], a whole number of control periods, for a share ``jitter_share`` of
+    the steps (drawn per step, uniform over 1..jitter periods, seeded by the scenario; commands still act
+    in order): what a loaded machine does to a real-time mission, flown in process."""
+    jitter_share: float = 0.0
+    """Share of the steps whose commands are late by ``jitter`` [0-1]."""
 
     def limits(self) -> np.ndarray:
         return np.array([*self.max_force, self.max_torque])
@@ -235,6 +241,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
             f"lower the speed or raise the limit")
     check_feasible(trajectory.speed, current.max_speed, plant, min(thrusters.max_force[:2]))
     check_whole_periods(thrusters.latency, "thrusters.latency_s", controller.rate_hz)
+    check_whole_periods(thrusters.jitter, "thrusters.jitter_s", controller.rate_hz)
     if controller.dims == 2 and abs(trajectory.depth - controller.depth.target) > 1e-9:
         raise ConfigError(
             f"trajectory.depth_m = {trajectory.depth:g} differs from controller.depth.target_m = "
@@ -423,7 +430,9 @@ def thrusters_from_section(s: Section) -> Thrusters:
     d = Thrusters()
     t = Thrusters(max_force=s.numbers("max_force_n", list(d.max_force), length=3, low=0, low_open=True, unit="N"),
                   max_torque=s.number("max_torque_nm", d.max_torque, low=0, low_open=True, unit="N m"),
-                  latency=s.number("latency_s", d.latency, low=0, unit="s"))
+                  latency=s.number("latency_s", d.latency, low=0, unit="s"),
+                  jitter=s.number("jitter_s", d.jitter, low=0, unit="s"),
+                  jitter_share=s.number("jitter_share", d.jitter_share, low=0, high=1))
     s.close()
     return t
 

@@ -66,4 +66,7 @@ thrusters:               # what the thrusters give, whatever is asked (LBV150 cl
   max_force_n: [30.0, 30.0, 30.0]
   max_torque_nm: 5.0
   latency_s: 0.0         # a command acts this long after the step it answers (whole control periods);
-                         # the loop keeps its spec at 0.04 and breaks at 0.08 (docs/robustness.md)
+                         # the plain loop keeps its spec at 0.04 and breaks at 0.08, the predictor
+                         # (controller.predictor) keeps it at 0.08 (docs/control.md, "Late commands")
+  jitter_s: 0.0          # ...and this much later still (whole periods) for a share of the steps:
+  jitter_share: 0.0      # what a loaded machine does to a real-time mission

@@ -52,6 +52,11 @@ RULES = {
         {"thrusters": {"latency_s": 0.05}},
         r"thrusters\.latency_s = 0\.05: must be a whole number of control periods \(0\.04 s at controller\.rate_hz = 25\), "
         r"e\.g\. 0\.04 or 0\.08"),
+    "thruster jitter not a whole number of control periods": (
+        {"thrusters": {"jitter_s": 0.07, "jitter_share": 0.2}},
+        r"thrusters\.jitter_s = 0\.07: must be a whole number of control periods"),
+    "thruster jitter share above 1": ({"thrusters": {"jitter_s": 0.08, "jitter_share": 1.5}},
+                                      r"thrusters\.jitter_share.*1\.5"),
     "predictor horizon not a whole number of control periods": (
         {"controller": {"predictor": {"lockstep_horizon_s": 0.1}}},
         r"controller\.predictor\.lockstep_horizon_s = 0\.1: must be a whole number of control periods \(0\.04 s at "

@@ -35,3 +35,25 @@ def test_without_latency_a_command_acts_in_the_step_it_answers():
 def test_a_latency_between_control_periods_is_refused_with_the_nearest_ones():
     with pytest.raises(ConfigError, match=r"thrusters\.latency_s = 0\.06: .*whole number of control periods"):
         load_scenario(None, {"thrusters": {"latency_s": 0.06}})
+
+
+def test_a_jittered_share_of_commands_acts_up_to_jitter_later_and_never_out_of_order():
+    # thrusters.jitter_s = 0.12 for half the steps: each command acts 0-3 periods late; a command never acts
+    # before an earlier one (the held command's index only grows), and about half of them are late.
+    sc = load_scenario(None, {"thrusters": {"jitter_s": 0.12, "jitter_share": 0.5}})
+    fleet = FleetPlant(sc)
+    K = 400
+    fleet.prepare(K)
+    acting = lambda tau: fleet.plant.input_acceleration(fleet.delivered(tau))   # noqa: E731
+    index = {acting(np.full((4, sc.n), 0.01 * (k + 1))).tobytes(): k for k in range(K)}   # (below every limit)
+    index[acting(np.zeros((4, sc.n))).tobytes()] = -1
+    held = []
+    for k in range(K):
+        held.append(index[fleet.actuate(np.full((4, sc.n), 0.01 * (k + 1))).tobytes()])
+        fleet.advance()
+    held = np.array(held)
+    lag = np.arange(K) - held
+    assert np.all(np.diff(held) >= 0)
+    assert lag.min() == 0 and lag.max() <= 3
+    assert 0.3 < np.mean(lag > 0) < 0.8
+    assert np.mean(lag == 3) > 0.05
