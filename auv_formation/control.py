@@ -277,6 +277,76 @@ class AvoidanceSpec:
 
 
 @dataclass(frozen=True)
+class OrientationSpec:
+    """Keep each triangle of a vehicle and two of its neighbours on its side (no flips).
+
+    A distance-based formation on a graph that is not globally rigid has more than one realization
+    with every edge at its length: in Figure 5's graph vehicles 1 and 3 have the same neighbours at the
+    same distances, so 3 mirrored across the line through 2 and 4 sits on 1. The funnels guard edges
+    only. A vehicle i measuring neighbours j and k knows the triangle's desired signed area ``A*``
+    (from the formation's shape; rotation-invariant, so its body frame serves); while the measured
+    area's share ``s = A / A*`` is below ``engage``, it moves across the line through j and k at
+    ``speed * (engage - s) / engage`` (capped at ``speed``), away from the mirrored realization.
+    Triangles with ``|A*|`` below ``min_area`` times the product of their two desired distances (nearly
+    collinear) are not guarded. Zero while every guarded triangle keeps at least ``engage`` of its
+    area: the paper's law is unchanged away from a flip.
+    """
+
+    speed: float = option(0.2, "speed_mps", low=0, unit="m/s")
+    """Largest push [m/s] (0: off)."""
+    engage: float = option(0.5, "engage_ratio", low=0, low_open=True, high=1)
+    """Area share below which the push acts."""
+    min_area: float = option(0.2, "min_area_ratio", low=0, low_open=True, high=0.5)
+    """Smallest guarded ``|A*| / (d_ij d_ik)`` (half the sine of the triangle's angle at i)."""
+
+    def __post_init__(self) -> None:
+        validate(self, "orientation")
+
+
+def guarded_triangles(owner: np.ndarray, d_star: np.ndarray, area_star: np.ndarray, spec: OrientationSpec,
+                      n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The triangles :class:`OrientationSpec` guards: (pairs (T, 2), their desired areas (T,), owner sums
+    (n, T)) from every half-edge pair's desired area (:func:`neighbour_pairs` order); None if none is
+    guarded (every triangle nearly collinear)."""
+    pairs = neighbour_pairs(owner)
+    area_star = np.asarray(area_star, dtype=float)
+    if area_star.shape != (len(pairs),):
+        raise ConfigError(f"desired areas: need one per pair of a vehicle's neighbours ({len(pairs)}), "
+                          f"got {area_star.shape[0] if area_star.ndim else 'a scalar'}")
+    d = np.asarray(d_star, dtype=float)
+    keep = np.abs(area_star) >= spec.min_area * d[pairs[:, 0]] * d[pairs[:, 1]]
+    if not keep.any():
+        return None
+    return pairs[keep], area_star[keep], segment_matrix(owner[pairs[keep, 0]], n)
+
+
+def orientation_velocity(rel: np.ndarray, pairs: np.ndarray, area_star: np.ndarray, S_pairs: np.ndarray,
+                         spec: OrientationSpec, rel_ok: np.ndarray | None = None) -> np.ndarray | None:
+    """The push of :class:`OrientationSpec` for each vehicle (..., n, 2) [m/s, body frame], or None when
+    no guarded triangle is below its engage share (the common case).
+
+    rel : (..., H, >=2) relative positions per half-edge [m, body frame]; pairs : (T, 2) the two
+    half-edges (same owner) of each guarded triangle; area_star : (T,) desired signed areas [m^2];
+    S_pairs : (n, T) owner of each triangle (sums per vehicle).
+    """
+    a = rel[..., pairs[:, 0], :2]
+    b = rel[..., pairs[:, 1], :2]
+    area = 0.5 * (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
+    share = area / area_star
+    low = share < spec.engage
+    if rel_ok is not None:
+        low &= rel_ok[..., pairs[:, 0]] & rel_ok[..., pairs[:, 1]]
+    if not np.count_nonzero(low):
+        return None
+    # dA/dp_i = 1/2 ((a - b)_y, -(a - b)_x); push along sign(A*) of it, normalised.
+    c = a - b
+    grad = 0.5 * np.stack([c[..., 1], -c[..., 0]], axis=-1) * np.sign(area_star)[:, None]
+    grad /= np.fmax(np.hypot(grad[..., 0], grad[..., 1]), 1e-9)[..., None]
+    size = np.clip((spec.engage - share) / spec.engage, 0.0, 1.0) * spec.speed * low
+    return limit_norm(S_pairs @ (grad * size[..., None]), spec.speed)
+
+
+@dataclass(frozen=True)
 class FunnelSpec:
     """Distance-funnel specification shared by all edges (paper: 0.4 m, 4 m, 0.1 m, 1/5 s^-1)."""
 
@@ -357,6 +427,7 @@ class ControllerSpec:
     limits: Limits = section(Limits, "limits")
     measurements: ConditionerSpec = section(ConditionerSpec, "measurements")
     avoidance: AvoidanceSpec = section(AvoidanceSpec, "avoidance")
+    orientation: OrientationSpec = section(OrientationSpec, "orientation")
     pace: PaceSpec = section(PaceSpec, "pace")
     predictor: PredictorSpec = section(PredictorSpec, "predictor")
 
@@ -387,6 +458,16 @@ class ControllerSpec:
 
 
 # --------------------------------------------------------------------------- pure laws
+def neighbour_pairs(owner: np.ndarray) -> np.ndarray:
+    """(P, 2) half-edge index pairs (h1 < h2) of one owner, owner by owner: the triangles of a vehicle and
+    two of its neighbours."""
+    out = []
+    for i in np.unique(owner):
+        hs = np.flatnonzero(owner == i)
+        out += [(h1, h2) for k, h1 in enumerate(hs) for h2 in hs[k + 1:]]
+    return np.array(out, dtype=np.intp).reshape(-1, 2)
+
+
 def segment_matrix(owner: np.ndarray, n: int) -> np.ndarray:
     """S (n, H) with S[i, h] = 1 when half-edge h belongs to vehicle i: sums per-neighbour terms per vehicle."""
     S = np.zeros((n, len(owner)))
@@ -658,6 +739,9 @@ class FormationController:
     upstream : (H,) bool or None
         Half-edges whose neighbour is closer to the leader (:meth:`Graph.upstream`): the ``k_F``
         feedforward copies the motion of those neighbours only (None: all neighbours).
+    area_star : (P,) float or None
+        Desired signed area [m^2] of the triangle of each half-edge pair of one owner, in the order of
+        :func:`neighbour_pairs` (the formation's shape; :class:`OrientationSpec`). None: no guard.
     realtime : bool
         The commands may act late (a real-time controller): the velocity loop predicts across
         ``spec.predictor.horizon_s``, else across its ``lockstep_horizon_s`` (:class:`PredictorSpec`).
@@ -665,7 +749,8 @@ class FormationController:
 
     def __init__(self, spec: ControllerSpec, owner: np.ndarray, d_star: np.ndarray, leader: np.ndarray,
                  trajectory: Trajectory | None = None, batch_shape: tuple[int, ...] = (),
-                 upstream: np.ndarray | None = None, realtime: bool = False) -> None:
+                 upstream: np.ndarray | None = None, realtime: bool = False,
+                 area_star: np.ndarray | None = None) -> None:
         self.spec = spec
         self.owner = np.asarray(owner, dtype=np.intp)
         self.leader = np.asarray(leader, dtype=bool)
@@ -704,6 +789,10 @@ class FormationController:
         self.law = LAWS[spec.law]
         self.horizon = spec.predictor.steps(spec.rate_hz, realtime)
         """Periods the velocity loop predicts across (:class:`PredictorSpec`)."""
+        self._orient = None
+        """The guarded triangles (:func:`guarded_triangles`), or None."""
+        if area_star is not None and spec.orientation.speed > 0 and spec.dims == 2 and self.law.additions:
+            self._orient = guarded_triangles(self.owner, d_star, area_star, spec.orientation, self.n)
         self.k_E = self._distance_gain()
         """The distance-law gain of each half-edge, its owner's (:attr:`Gains.k_E_neighbours`) [m^2/s]."""
         # The paper's leader tracks p_d(t) on the clock: no pace.
@@ -856,6 +945,10 @@ class FormationController:
             compass[..., li, :] = track
         if compass is not None:
             v_d += rotate(compass, heading.conj())
+        if self._orient is not None:
+            push = orientation_velocity(m.rel, *self._orient, spec.orientation, rel_ok)
+            if push is not None:
+                v_d[..., :2] += push
         speed_limited = False
         if law.additions:
             vmax = spec.limits.max_speed

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -63,6 +64,30 @@ class Formation:
     @property
     def n(self) -> int:
         return self.q.shape[0]
+
+    @cached_property
+    def flip_free(self) -> bool:
+        """Whether the graph is generically globally rigid in the formation's dimension: no second
+        realization with every edge at its length, so nothing for :class:`~auv_formation.control.OrientationSpec`
+        to guard (the generators' braced graphs are; the paper's Figure 5 graph is not)."""
+        return globally_rigid(self.graph, self.dim)
+
+    def guarded_areas(self, owner: np.ndarray, other: np.ndarray) -> np.ndarray | None:
+        """:meth:`pair_areas` for a planar formation that can flip; None for a globally rigid or a 3D one."""
+        if self.dim != 2 or self.flip_free:
+            return None
+        return self.pair_areas(owner, other)
+
+    def pair_areas(self, owner: np.ndarray, other: np.ndarray) -> np.ndarray:
+        """Desired signed area [m^2, NED x-y] of the triangle (i, j, k) of each pair of half-edges (i, j),
+        (i, k) of one owner, in :func:`auv_formation.control.neighbour_pairs` order."""
+        from auv_formation.control import neighbour_pairs
+
+        pairs = neighbour_pairs(owner)
+        q = self.q[:, :2]
+        a = q[other[pairs[:, 0]]] - q[owner[pairs[:, 0]]]
+        b = q[other[pairs[:, 1]]] - q[owner[pairs[:, 0]]]
+        return 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
 
     def d_star(self) -> np.ndarray:
         """Desired distance of every edge, in edge order [m]."""

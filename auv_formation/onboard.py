@@ -33,6 +33,9 @@ NODE_PARAMETERS = {
     "leader": (False, "true on the vehicle that tracks the trajectory (it also uses its USBL)"),
     "neighbours": ("string_array", "names of the neighbours in the sensing graph, e.g. [auv0, auv2]"),
     "desired_distances_m": ("double_array", "d*_ij to each neighbour, same order [m]"),
+    "desired_areas_m2": ("double_array", "desired signed area of the triangle with each pair of neighbours, pairs "
+                         "in order (1st-2nd, 1st-3rd, ..., 2nd-3rd, ...) [m^2, x north y east]; the orientation "
+                         "guard keeps them on their side (unset: no guard)"),
     "feedforward_from": ("string_array", "neighbours nearer the leader, whose motion the k_F feedforward copies "
                          "(empty: the leader; unset: every neighbour)"),
     "mission_start_s": (0.04, "ROS time at which mission time (funnels, trajectory) is zero [s]"),
@@ -58,6 +61,8 @@ class NodeConfig:
     leader: bool
     upstream: np.ndarray | None
     """Per neighbour: nearer the leader (the k_F feedforward copies those), or None: every neighbour."""
+    areas: list[float] | None
+    """Desired signed area per pair of neighbours (:func:`auv_formation.control.neighbour_pairs` order), or None."""
     mission_start_s: float
     lockstep: bool
     sensor_qos: str
@@ -70,7 +75,8 @@ class NodeConfig:
         k = len(self.neighbours)
         return FormationController(self.spec, np.zeros(k, dtype=np.intp), np.asarray(self.d_star),
                                    np.array([self.leader]), trajectory=self.trajectory if self.leader else None,
-                                   upstream=self.upstream, realtime=not self.lockstep)
+                                   upstream=self.upstream, realtime=not self.lockstep,
+                                   area_star=None if self.areas is None else np.asarray(self.areas))
 
 
 def plain(v: Any) -> Any:
@@ -112,6 +118,13 @@ def read_node_config(value: Callable[[str], Any], namespace: str = "") -> NodeCo
             raise ConfigError(f"{name}: feedforward_from names {unknown}, not among the neighbours {neighbours}; "
                               f"list neighbours only")
         upstream = np.array([o in ff for o in neighbours], dtype=bool)
+    areas = value("desired_areas_m2")
+    if areas is not None:
+        areas = [float(v) for v in areas]
+        pairs = len(neighbours) * (len(neighbours) - 1) // 2
+        if len(areas) != pairs:
+            raise ConfigError(f"{name}: desired_areas_m2 has {len(areas)} values for the {pairs} pairs of "
+                              f"{len(neighbours)} neighbours; give one signed area per pair, in order")
     qos = value("sensor_qos")
     if qos not in ("reliable", "best_effort"):
         raise ConfigError(f"{name}: sensor_qos = {qos!r}: must be 'reliable' or 'best_effort'")
@@ -123,8 +136,9 @@ def read_node_config(value: Callable[[str], Any], namespace: str = "") -> NodeCo
         raise ConfigError(f"{name}: trigger = {trigger!r}: must be 'imu' (compute on each IMU sample) "
                           f"or 'timer' (on the rate_hz timer)")
     return NodeConfig(spec=spec, trajectory=traj, vehicle=name, neighbours=neighbours, d_star=d_star,
-                      leader=bool(value("leader")), upstream=upstream, mission_start_s=float(value("mission_start_s")),
-                      lockstep=bool(value("lockstep")), sensor_qos=qos, trigger=trigger, sensor_queue_depth=depth)
+                      leader=bool(value("leader")), upstream=upstream, areas=areas,
+                      mission_start_s=float(value("mission_start_s")), lockstep=bool(value("lockstep")),
+                      sensor_qos=qos, trigger=trigger, sensor_queue_depth=depth)
 
 
 class LockstepGate:

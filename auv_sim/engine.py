@@ -145,7 +145,8 @@ class Simulation:
         leader[sc.leader] = True
         self.controller = FormationController(sc.controller, self.owner, sc.formation.d_star()[self.row], leader,
                                               trajectory=sc.trajectory, batch_shape=B,
-                                              upstream=g.upstream(sc.leader))
+                                              upstream=g.upstream(sc.leader),
+                                              area_star=sc.formation.guarded_areas(self.owner, self.other))
         self.ideal = sc.sensors.ideal and not sc.controller.measurements.filter
         if not self.ideal:
             if self.fleet.suite is None:        # ideal sensors, filtered measurements: the suite delivers as is

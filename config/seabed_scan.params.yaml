@@ -25,6 +25,7 @@
     measurements: {filter: true, alpha: 0.3, neighbour_timeout_s: 1.0, dvl_timeout_s: 1.0, imu_timeout_s: 0.5, depth_timeout_s: 1.0,
       usbl_timeout_s: 2.0, smooth: false, max_future_s: 0.1, max_prediction_s: 0.5, dvl_imu: true}
     avoidance: {radius_m: 0.6, gain: 0.2, min_gap_m: 0.02}
+    orientation: {speed_mps: 0.2, engage_ratio: 0.5, min_area_ratio: 0.2}
     pace: {enabled: true, edge_slow: 0.4, edge_stop: 0.8, track_slow_m: 0.15, track_stop_m: 0.45, response_s: 1.0,
       max_turn_rate_dps: 20.0, lookahead_s: 4.0}
     predictor:
@@ -54,12 +55,14 @@
     leader: true
     neighbours: [auv1, auv2, auv3]
     desired_distances_m: [0.7071067811865476, 0.7071067811865476, 0.7071067811865476]
+    desired_areas_m2: [0.25, 0.0, 0.25]
 /auv1/controller:
   ros__parameters:
     vehicle: auv1
     leader: false
     neighbours: [auv0, auv2, auv4]
     desired_distances_m: [0.7071067811865476, 1.0, 1.0]
+    desired_areas_m2: [-0.25, 0.25, 0.5]
     feedforward_from: [auv0]
 /auv2/controller:
   ros__parameters:
@@ -67,6 +70,7 @@
     leader: false
     neighbours: [auv0, auv1, auv3]
     desired_distances_m: [0.7071067811865476, 1.0, 1.0]
+    desired_areas_m2: [0.25, -0.25, -0.5]
     feedforward_from: [auv0]
 /auv3/controller:
   ros__parameters:
@@ -74,6 +78,7 @@
     leader: false
     neighbours: [auv0, auv2, auv4]
     desired_distances_m: [0.7071067811865476, 1.0, 1.0]
+    desired_areas_m2: [0.25, -0.25, -0.5]
     feedforward_from: [auv0]
 /auv4/controller:
   ros__parameters:
@@ -81,6 +86,7 @@
     leader: false
     neighbours: [auv1, auv3]
     desired_distances_m: [1.0, 1.0]
+    desired_areas_m2: [0.5]
     feedforward_from: [auv1, auv3]
 /simulator:
   ros__parameters: {scenario: config/seabed_scan.yaml, mode: lockstep, rate: 1.0, duration_s: 0.0, mission_start_s: 0.04}

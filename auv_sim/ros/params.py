@@ -16,8 +16,10 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
 import yaml
 
+from auv_formation.control import neighbour_pairs
 from auv_formation.params import controller_section, trajectory_section
 from auv_formation.conventions import vehicle_name
 from auv_sim.cli import run_main
@@ -37,12 +39,18 @@ def ros_parameters(sc: Scenario, lockstep: bool = False, mission_start_s: float 
     g = sc.formation.graph
     d_star = sc.formation.d_star()
     hops = g.hops_from(sc.leader)
+    owner, other, _ = g.half_edges()
+    areas = sc.formation.guarded_areas(owner, other)
+    pair_owner = owner[neighbour_pairs(owner)[:, 0]] if areas is not None else np.zeros(0, dtype=np.intp)
     for i in range(sc.n):
         nbrs = g.neighbours(i)
         out[f"/{vehicle_name(i)}/controller"] = {"ros__parameters": {
             "vehicle": vehicle_name(i), "leader": i == sc.leader,
             "neighbours": [vehicle_name(j) for j in nbrs],
             "desired_distances_m": [float(d_star[g.edge_index(i, j)]) for j in nbrs]}}
+        if np.count_nonzero(pair_owner == i):       # (an empty array has no ROS type)
+            out[f"/{vehicle_name(i)}/controller"]["ros__parameters"]["desired_areas_m2"] = [
+                float(a) for a in areas[pair_owner == i]]
         upstream = [vehicle_name(j) for j in nbrs if 0 <= hops[j] < hops[i]]
         if upstream:        # (the leader has none; an empty array has no ROS type)
             out[f"/{vehicle_name(i)}/controller"]["ros__parameters"]["feedforward_from"] = upstream

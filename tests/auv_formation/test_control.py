@@ -308,3 +308,38 @@ def test_a_held_command_leaves_no_predicted_lag_in_steady_state():
     for _ in range(400):                                # 16 s
         ctrl._predict(held, speed)
     assert np.abs(ctrl.lag).max() < 1e-5
+
+
+def test_the_orientation_push_moves_a_vehicle_back_across_the_line_of_its_two_neighbours():
+    # Vehicle 1 of the square measures 0, 2 and 4; moved to 0.1 of the way to its mirror image across the
+    # line 0-2 (desired signed area of (1; 0, 2) -0.25 m^2, measured -0.025), its push is positive along the
+    # gradient of that area's magnitude: a small step along it restores area, and the push is zero again
+    # once every guarded triangle keeps half its area.
+    from auv_formation.control import OrientationSpec, guarded_triangles, orientation_velocity
+
+    f = square(1.0)
+    owner, other, row = f.graph.half_edges()
+    spec = OrientationSpec()
+    pairs, area_star, S = guarded_triangles(owner, f.d_star()[row], f.pair_areas(owner, other), spec, f.n)
+    psi = np.zeros(f.n)
+    assert orientation_velocity(fleet_measurements(f, f.q.astype(float), psi).rel, pairs, area_star, S, spec) is None
+    p = f.q.astype(float).copy()
+    line = p[2, :2] - p[0, :2]
+    foot = p[0, :2] + line * ((p[1, :2] - p[0, :2]) @ line) / (line @ line)
+    p[1, :2] = foot + 0.1 * (p[1, :2] - foot)
+    m = fleet_measurements(f, p, psi)
+    push = orientation_velocity(m.rel, pairs, area_star, S, spec)
+    assert push is not None
+    mine = (owner[pairs[:, 0]] == 1)
+    tri = pairs[mine]
+    a, b = m.rel[tri[:, 0], :2], m.rel[tri[:, 1], :2]
+    before = 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / area_star[mine]
+    step = 0.05 * push[1] / np.linalg.norm(push[1])
+    p2 = p.copy()
+    p2[1, :2] += step                        # (psi = 0: body axes are compass axes)
+    m2 = fleet_measurements(f, p2, psi)
+    a, b = m2.rel[tri[:, 0], :2], m2.rel[tri[:, 1], :2]
+    after = 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / area_star[mine]
+    low = before.argmin()
+    assert before[low] < 0.5 and after[low] > before[low] + 0.05
+    assert 0.0 < np.linalg.norm(push[1]) <= spec.speed + 1e-12

@@ -7,7 +7,7 @@ import yaml
 
 from auv_formation import schema
 from auv_formation.config import Section
-from auv_formation.control import ControllerSpec, Gains
+from auv_formation.control import ControllerSpec, Gains, neighbour_pairs
 from auv_formation.errors import ConfigError
 from auv_formation.onboard import NODE_PARAMETERS, read_node_config
 from auv_formation.params import (controller_from_section, controller_parameter_defaults, flatten,
@@ -44,6 +44,10 @@ def test_scenario_to_parameters_to_node_gives_the_scenarios_controller(config):
         assert cfg.neighbours == [f"auv{j}" for j in g.neighbours(i)]
         assert cfg.d_star == [float(sc.formation.d_star()[g.edge_index(i, j)]) for j in g.neighbours(i)]
         assert cfg.leader == (i == sc.leader)
+        owner, other, _ = g.half_edges()
+        mine = owner[neighbour_pairs(owner)[:, 0]] == i
+        areas = sc.formation.guarded_areas(owner, other)
+        assert cfg.areas == (None if areas is None or not mine.any() else list(areas[mine]))
 
 
 def test_every_spec_field_has_a_key_and_writing_then_reading_is_the_identity():

@@ -194,3 +194,36 @@ def test_a_stopped_leader_does_not_make_the_fleet_collide():
     closest = min(np.linalg.norm(p[:, i] - p[:, j], axis=1).min() for i, j in combinations(range(sc.n), 2))
     assert closest > sc.controller.funnel.safety_distance
     assert m["forces_finite"]
+
+
+def _triangle_shares(log, sc, vehicle, t):
+    """Measured / desired signed area of each triangle of ``vehicle`` and two of its neighbours at time t."""
+    from itertools import combinations
+
+    k = int(np.searchsorted(log.t, t))
+    p, q = log.eta[k, :, :2], sc.formation.q[:, :2]
+    def area(P, j, l):
+        a, b = P[j] - P[vehicle], P[l] - P[vehicle]
+        return 0.5 * (a[0] * b[1] - a[1] * b[0])
+
+    return [area(p, j, l) / area(q, j, l) for j, l in combinations(sc.formation.graph.neighbours(vehicle), 2)
+            if abs(area(q, j, l)) > 1e-9]
+
+
+def test_the_orientation_guard_keeps_monte_carlo_run_75_out_of_the_figure_5_flip():
+    # Monte Carlo run 75 of paper-now (seed 75001: +-30 % plant, 0.25 m start jitter): without the guard,
+    # vehicle 1 crosses the line through its neighbours 0 and 2 by 16 s and forms towards vehicle 3's spot
+    # (the graph's mirrored realization, in which the funnels close on stalled edges); with it, every
+    # triangle of vehicles 1 and 3 keeps more than half its desired signed area.
+    from auv_sim.montecarlo import admissible_initial
+
+    shares = {}
+    for speed in (0.0, 0.2):
+        sc = load_scenario(None, {"duration_s": 17, "trajectory": {"start_time_s": 0.0},
+                                  "initial": {"position_jitter_m": 0.25},
+                                  "controller": {"orientation": {"speed_mps": speed}}})
+        x0, _ = admissible_initial(sc, np.random.default_rng(75001))
+        log = Simulation(sc, x0=x0, seeds=[75001], plant_perturbation=0.3).run()
+        shares[speed] = _triangle_shares(log, sc, 1, 16.0) + _triangle_shares(log, sc, 3, 16.0)
+    assert min(shares[0.0]) < 0.0
+    assert min(shares[0.2]) > 0.5

@@ -441,6 +441,7 @@ def test_sensor_queues_keep_every_message_in_lockstep_and_only_the_newest_in_rea
 
 @pytest.mark.parametrize("extra, message", [
     ({"neighbours": ["auv0", "auv2"]}, "desired_distances_m has 3 values for 2 neighbours"),
+    ({"desired_areas_m2": [0.25, 0.5]}, "desired_areas_m2 has 2 values for the 3 pairs of 3 neighbours"),
     ({"gains.k_E": -1.0}, "gains.k_E = -1: must be > 0"),
     ({"gains.k_E": "big"}, "gains.k_E: must be a number"),
     ({"sensor_qos": "fast"}, "sensor_qos = 'fast'"),
