@@ -197,17 +197,23 @@ class PredictorSpec:
         """The horizon in control periods of a real-time (else a lockstep) controller."""
         return int(round((self.horizon if realtime else self.lockstep_horizon) * rate_hz))
 
-    def coefficients(self, rate_hz: float, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(a, b) per formation axis of the zero-order-hold model linearised at ``speed`` (..., dims) [m/s]
-        (see the class docstring)."""
-        dims = speed.shape[-1]
-        m = np.asarray(self.mass[:dims], dtype=float)
-        d = np.asarray(self.damping[:dims], dtype=float) + 2.0 * np.asarray(self.quadratic_damping[:dims]) * speed
-        a = np.exp(-(d / m) / rate_hz)
-        # b = (1 - a) / d, and T / m in the limit d -> 0 (no damping).
-        safe = np.where(d > 0, d, 1.0)
-        b = np.where(d > 0, -np.expm1(-(d / m) / rate_hz) / safe, 1.0 / (rate_hz * m))
-        return a, b
+    def model(self, dims: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(mass, linear damping, quadratic damping) of the first ``dims`` body axes, as arrays."""
+        return (np.asarray(self.mass[:dims], dtype=float), np.asarray(self.damping[:dims], dtype=float),
+                np.asarray(self.quadratic_damping[:dims], dtype=float))
+
+
+def zero_order_hold(model: tuple[np.ndarray, np.ndarray, np.ndarray], rate_hz: float, speed: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b) per axis of :class:`PredictorSpec`'s model (:meth:`PredictorSpec.model`) linearised at
+    ``speed`` (..., dims) [m/s]: ``v_{k+1} = a v_k + b tau_k`` over one control period."""
+    m, d_lin, d_quad = model
+    d = d_lin + 2.0 * d_quad * speed
+    a = np.exp(-(d / m) / rate_hz)
+    # b = (1 - a) / d, and T / m in the limit d -> 0 (no damping).
+    safe = np.where(d > 0, d, 1.0)
+    b = np.where(d > 0, -np.expm1(-(d / m) / rate_hz) / safe, 1.0 / (rate_hz * m))
+    return a, b
 
 
 def check_whole_periods(value: float, field: str, rate_hz: float) -> None:
@@ -303,6 +309,12 @@ class OrientationSpec:
         validate(self, "orientation")
 
 
+def signed_area(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Signed area ``1/2 a x b`` [m^2] of the triangle spanned by (..., >=2) vectors a and b from one corner
+    (positive counter-clockwise in x-y; a rotation about z keeps it, so any body frame serves)."""
+    return 0.5 * (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
+
+
 def guarded_triangles(owner: np.ndarray, d_star: np.ndarray, area_star: np.ndarray, spec: OrientationSpec,
                       n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The triangles :class:`OrientationSpec` guards: (pairs (T, 2), their desired areas (T,), owner sums
@@ -331,8 +343,7 @@ def orientation_velocity(rel: np.ndarray, pairs: np.ndarray, area_star: np.ndarr
     """
     a = rel[..., pairs[:, 0], :2]
     b = rel[..., pairs[:, 1], :2]
-    area = 0.5 * (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
-    share = area / area_star
+    share = signed_area(a, b) / area_star
     low = share < spec.engage
     if rel_ok is not None:
         low &= rel_ok[..., pairs[:, 0]] & rel_ok[..., pairs[:, 1]]
@@ -789,6 +800,7 @@ class FormationController:
         self.law = LAWS[spec.law]
         self.horizon = spec.predictor.steps(spec.rate_hz, realtime)
         """Periods the velocity loop predicts across (:class:`PredictorSpec`)."""
+        self._pred_model = spec.predictor.model(d)
         self._orient = None
         """The guarded triangles (:func:`guarded_triangles`), or None."""
         if area_star is not None and spec.orientation.speed > 0 and spec.dims == 2 and self.law.additions:
@@ -1008,7 +1020,7 @@ class FormationController:
     def _predict(self, sent: np.ndarray, speed: np.ndarray) -> None:
         """Advance the predictor by the forces just commanded (``c_{k+1} = a c_k + b (tau_k - tau_{k-L})``),
         its model linearised at the measured ``speed`` [m/s]."""
-        a, b = self.spec.predictor.coefficients(self.spec.rate_hz, speed)
+        a, b = zero_order_hold(self._pred_model, self.spec.rate_hz, speed)
         ring = self._sent
         slot = self._steps % len(ring)            # holds tau_{k-L}, the oldest of the ring
         self.lag *= a

@@ -81,13 +81,12 @@ class Formation:
     def pair_areas(self, owner: np.ndarray, other: np.ndarray) -> np.ndarray:
         """Desired signed area [m^2, NED x-y] of the triangle (i, j, k) of each pair of half-edges (i, j),
         (i, k) of one owner, in :func:`auv_formation.control.neighbour_pairs` order."""
-        from auv_formation.control import neighbour_pairs
+        from auv_formation.control import neighbour_pairs, signed_area
 
         pairs = neighbour_pairs(owner)
         q = self.q[:, :2]
-        a = q[other[pairs[:, 0]]] - q[owner[pairs[:, 0]]]
-        b = q[other[pairs[:, 1]]] - q[owner[pairs[:, 0]]]
-        return 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        corner = q[owner[pairs[:, 0]]]
+        return signed_area(q[other[pairs[:, 0]]] - corner, q[other[pairs[:, 1]]] - corner)
 
     def d_star(self) -> np.ndarray:
         """Desired distance of every edge, in edge order [m]."""

@@ -48,9 +48,10 @@ def ros_parameters(sc: Scenario, lockstep: bool = False, mission_start_s: float 
             "vehicle": vehicle_name(i), "leader": i == sc.leader,
             "neighbours": [vehicle_name(j) for j in nbrs],
             "desired_distances_m": [float(d_star[g.edge_index(i, j)]) for j in nbrs]}}
-        if np.count_nonzero(pair_owner == i):       # (an empty array has no ROS type)
+        mine = pair_owner == i
+        if mine.any():       # (an empty array has no ROS type)
             out[f"/{vehicle_name(i)}/controller"]["ros__parameters"]["desired_areas_m2"] = [
-                float(a) for a in areas[pair_owner == i]]
+                float(a) for a in areas[mine]]
         upstream = [vehicle_name(j) for j in nbrs if 0 <= hops[j] < hops[i]]
         if upstream:        # (the leader has none; an empty array has no ROS type)
             out[f"/{vehicle_name(i)}/controller"]["ros__parameters"]["feedforward_from"] = upstream

@@ -332,14 +332,16 @@ def test_the_orientation_push_moves_a_vehicle_back_across_the_line_of_its_two_ne
     assert push is not None
     mine = (owner[pairs[:, 0]] == 1)
     tri = pairs[mine]
-    a, b = m.rel[tri[:, 0], :2], m.rel[tri[:, 1], :2]
-    before = 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / area_star[mine]
+
+    def shares(meas):                        # vehicle 1's measured / desired signed areas
+        a, b = meas.rel[tri[:, 0], :2], meas.rel[tri[:, 1], :2]
+        return 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / area_star[mine]
+
+    before = shares(m)
     step = 0.05 * push[1] / np.linalg.norm(push[1])
     p2 = p.copy()
     p2[1, :2] += step                        # (psi = 0: body axes are compass axes)
-    m2 = fleet_measurements(f, p2, psi)
-    a, b = m2.rel[tri[:, 0], :2], m2.rel[tri[:, 1], :2]
-    after = 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / area_star[mine]
+    after = shares(fleet_measurements(f, p2, psi))
     low = before.argmin()
     assert before[low] < 0.5 and after[low] > before[low] + 0.05
     assert 0.0 < np.linalg.norm(push[1]) <= spec.speed + 1e-12
