@@ -77,12 +77,34 @@ def breaches(rec: RunRecord) -> list[dict]:
         col = outside[:, k]
         if not col.any():
             continue
-        edges_ = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(np.int8), [0]])))
-        for a, b in zip(edges_[0::2], edges_[1::2]):
+        for a, b in _intervals(col):
             seg = e[a:b, k]
             worst = seg[np.argmax(np.abs(seg))]
             out.append({"edge": [int(i), int(j)], "start_s": float(rec.t[a]), "end_s": float(rec.t[b - 1]),
                         "worst_error_m": float(worst)})
+    out.sort(key=lambda d: d["start_s"])
+    return out
+
+
+def _intervals(col: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last + 1) sample of every run of True in ``col`` (K,)."""
+    flips = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(np.int8), [0]])))
+    return list(zip(flips[0::2].tolist(), flips[1::2].tolist()))
+
+
+def velocity_breaches(rec: RunRecord) -> list[dict]:
+    """Every interval during which a vehicle's velocity error (as its controller saw it) left its funnel on
+    some axis: vehicle, axis, start, end, worst |v_err| / rho_v; empty without velocity data."""
+    if rec.v_err is None or rec.rho_v is None:
+        return []
+    ratio = np.abs(rec.v_err) / rec.rho_v                 # (K, n, dims)
+    out = []
+    for i in range(ratio.shape[1]):
+        for a in range(ratio.shape[2]):
+            col = ratio[:, i, a]
+            for lo, hi in _intervals(col >= 1.0):
+                out.append({"vehicle": i, "axis": "uvw"[a], "start_s": float(rec.t[lo]), "end_s": float(rec.t[hi - 1]),
+                            "worst_ratio": float(col[lo:hi].max())})
     out.sort(key=lambda d: d["start_s"])
     return out
 
@@ -211,6 +233,9 @@ def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) 
     if rec.v_err is not None and rec.rho_v is not None:
         m["velocity_funnel_violations"] = int((np.abs(rec.v_err) >= rec.rho_v).any(axis=(1, 2)).sum())
         m["max_velocity_error_ratio"] = float((np.abs(rec.v_err) / rec.rho_v).max())
+        vb = velocity_breaches(rec)
+        m["velocity_breaches"] = vb[:50]
+        m["velocity_breach_count"] = len(vb)
     br = breaches(rec)
     m["first_violation_s"] = br[0]["start_s"] if br else None
     m["breaches"] = br[:50]
@@ -317,7 +342,8 @@ def summary(m: dict) -> str:
         f"{100 * m['saturated_share']:.1f} % of samples saturated",
     ]
     if "velocity_funnel_violations" in m:
-        lines.append(f"velocity funnel violations   {m['velocity_funnel_violations']}")
+        lines.append(f"velocity funnel violations   {m['velocity_funnel_violations']}"
+                     + (f"  ({velocity_breach_text(m)})" if m.get("velocity_breaches") else ""))
     if "schedule_delay_s" in m:
         lines.append(f"schedule delay at the end    {m['schedule_delay_s']:.1f} s")
     if "realtime_factor" in m:
@@ -331,6 +357,15 @@ def summary(m: dict) -> str:
                                       "NOT EVALUATED" if spec["not_evaluated"] and not any(
                                           ok is False for ok in spec["checks"].values()) else "FAILED"))
     return "\n".join(lines)
+
+
+def velocity_breach_text(m: dict, limit: int = 3) -> str:
+    """The first velocity-funnel breaches in words, e.g. ``vehicle 2 v 13.20-13.28 s (1.60 rho_v)``."""
+    vb = m.get("velocity_breaches") or []
+    words = [f"vehicle {b['vehicle']} {b['axis']} {b['start_s']:.2f}-{b['end_s']:.2f} s ({b['worst_ratio']:.2f} rho_v)"
+             for b in vb[:limit]]
+    more = m.get("velocity_breach_count", len(vb)) - len(words)
+    return "; ".join(words) + (f"; {more} more" if more > 0 else "")
 
 
 def breaches_per_edge(breaches: list[dict]) -> list[dict]:

@@ -21,8 +21,10 @@ from pathlib import Path
 
 from auv_formation.errors import ConfigError
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, EXIT_USAGE, out_help, run_folder
+from auv_sim.metrics import velocity_breach_text
 from auv_sim.ros.procs import die_with_parent
 from auv_sim.scenario import REPO
+
 
 class CpuHog:
     """``k`` processes spinning a core each while the context is open (they die with their parent)."""
@@ -72,7 +74,8 @@ def one_run(out: Path, duration: float, crash_at: float, realtime: bool, timeout
                if realtime and m.get("command_latency_p99_ms") is not None else "")
     failed = [name for name, ok in m["spec"]["checks"].items() if not ok]
     if failed:
-        return False, "specification: " + ", ".join(failed) + latency, wall
+        where = f" ({velocity_breach_text(m)})" if m.get("velocity_breaches") else ""
+        return False, "specification: " + ", ".join(failed) + where + latency, wall
     return True, f"{m['sim_time_s']:.0f} s in {m['wall_time_s']:.1f} s, {m.get('resent_steps', 0)} steps resent{latency}", wall
 
 
