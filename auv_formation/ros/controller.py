@@ -22,6 +22,7 @@ from __future__ import annotations
 import copy
 import math
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 import rclpy
@@ -52,8 +53,8 @@ _LEVEL = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": Dia
 class FormationControllerNode(Node):
     """The decentralized controller of one vehicle."""
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__("controller", **kwargs)
+    def __init__(self, node_name: str = "controller", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
         self._declare()
         cfg = self.cfg = onboard.read_node_config(self._value, self.get_namespace())
         self.name, self.neighbours, self.is_leader = cfg.vehicle, cfg.neighbours, cfg.leader
@@ -246,35 +247,106 @@ class FormationControllerNode(Node):
 
 
 STANDBY = "--standby"
-"""Start, import everything, and wait: a line ``<vehicle> [<log file>]`` on stdin makes the process that
-vehicle's controller (its namespace ``/<vehicle>``, its parameters from the file given with --params-file;
-its output then appended to the log file). A supervisor keeps one such warm spare so that a crashed
-controller is replaced in the time a node takes to start, not the two or three seconds Python takes to
-import numpy and rclpy (what a vehicle in real time drifts through uncontrolled); EOF: exit 0."""
+"""Start, import everything, and wait for lines on stdin (a supervisor's warm spare, ``--restart-on-crash``):
+
+* ``standby <vehicle> ...``: build each named vehicle's node at once, dormant (``/<vehicle>/standby``, with
+  that vehicle's parameters from the --params-file): nothing spins it, so it publishes nothing and its
+  timers never fire, while the middleware matches its subscriptions and publishers with the simulator's;
+* ``<vehicle> [<log file>]``: become that vehicle's controller: its dormant node if there is one (which
+  then computes from the next message), else a new ``/<vehicle>/controller``; the other dormant nodes
+  are destroyed and the output is appended to the log file.
+
+EOF: exit 0. A spare replaces a crashed controller in the time a message takes, not the two or three
+seconds Python takes to import numpy and rclpy plus the 0.2-2.3 s Fast DDS takes to match a new node's
+subscriptions (what a vehicle in real time drifts through uncontrolled)."""
+STANDBY_NODE = "standby"
+"""The node name of a dormant spare (and of the controller it becomes)."""
 
 
-def await_takeover(stream=None) -> str | None:
-    """Block until the supervisor names the vehicle to control (see :data:`STANDBY`); None at end of input."""
+@dataclass
+class Takeover:
+    """What the supervisor told a spare: the vehicle to control, and the vehicles to stand by for."""
+
+    vehicle: str | None
+    """None at end of input."""
+    standby: list[str]
+
+
+def await_takeover(stream=None, on_standby=None) -> Takeover:
+    """Read the supervisor's lines (see :data:`STANDBY`) until a takeover or end of input; each ``standby``
+    line is passed to ``on_standby(vehicles)`` as it comes."""
     import os
 
     from auv_formation.conventions import vehicle_index
 
-    try:
-        line = (stream or sys.stdin).readline()
-    except KeyboardInterrupt:
-        return None
-    words = line.split()
-    if not words:
-        return None
-    vehicle = words[0]
-    if vehicle_index(vehicle) is None:
-        raise ConfigError(f"{STANDBY}: {vehicle!r} on stdin is not a vehicle name; send auvN (and a log file)")
-    if len(words) > 1:
-        fd = os.open(words[1], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        os.dup2(fd, 1)
-        os.dup2(fd, 2)
-        os.close(fd)
-    return vehicle
+    stream = stream or sys.stdin
+    standby: list[str] = []
+    while True:
+        try:
+            line = stream.readline()
+        except KeyboardInterrupt:
+            return Takeover(None, standby)
+        words = line.split()
+        if not words:
+            return Takeover(None, standby)
+        bad = [w for w in (words[1:] if words[0] == STANDBY_NODE else words[:1]) if vehicle_index(w) is None]
+        if bad:
+            raise ConfigError(f"{STANDBY}: {bad[0]!r} on stdin is not a vehicle name; send 'standby auvN ...' "
+                              f"or auvN (and a log file)")
+        if words[0] == STANDBY_NODE:
+            standby += words[1:]
+            if on_standby is not None:
+                on_standby(words[1:])
+            continue
+        if len(words) > 1:
+            fd = os.open(words[1], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            os.dup2(fd, 1)
+            os.dup2(fd, 2)
+            os.close(fd)
+        return Takeover(words[0], standby)
+
+
+def vehicle_overrides(argv: list[str], vehicle: str) -> list[Parameter]:
+    """The parameters the --params-file(s) in ``argv`` give ``/<vehicle>/controller`` (for a node of
+    another name in that namespace: a dormant spare)."""
+    from rclpy.parameter import parameter_dict_from_yaml_file
+
+    found: dict = {}
+    for i, arg in enumerate(argv[:-1]):
+        if arg == "--params-file":
+            found.update(parameter_dict_from_yaml_file(argv[i + 1], use_wildcard=True,
+                                                       target_nodes=[f"/{vehicle}/controller"]))
+    return [Parameter.from_parameter_msg(msg) for msg in found.values()]
+
+
+class Standby:
+    """A warm spare's dormant nodes (see :data:`STANDBY`): built for the vehicles it may replace, one of
+    them kept at the takeover. ``argv`` holds the --params-file(s); ``kwargs`` go to every node (e.g. a
+    context)."""
+
+    def __init__(self, argv: list[str], **kwargs) -> None:
+        self.argv = argv
+        self.kwargs = kwargs
+        self.nodes: dict[str, FormationControllerNode] = {}
+
+    def build(self, vehicles: list[str]) -> None:
+        for v in vehicles:
+            if v not in self.nodes:
+                self.nodes[v] = FormationControllerNode(STANDBY_NODE, namespace=f"/{v}",
+                                                        parameter_overrides=vehicle_overrides(self.argv, v),
+                                                        **self.kwargs)
+        print(f"standing by for {', '.join(sorted(self.nodes, key=lambda n: int(n[3:])))}", flush=True)
+
+    def take(self, vehicle: str) -> FormationControllerNode:
+        """``vehicle``'s controller: its dormant node, or a new one; the other dormant nodes are destroyed."""
+        node = self.nodes.pop(vehicle, None) or FormationControllerNode(namespace=f"/{vehicle}", **self.kwargs)
+        self.close()
+        return node
+
+    def close(self) -> None:
+        for node in self.nodes.values():
+            node.destroy_node()
+        self.nodes.clear()
 
 
 def main(args: list[str] | None = None) -> int:
@@ -283,18 +355,21 @@ def main(args: list[str] | None = None) -> int:
     argv = list(args if args is not None else sys.argv)
     standby = STANDBY in remove_ros_args(argv)[1:]
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)    # spin() stops on signals
+    spare = Standby(argv)
     try:
-        kwargs = {}
         if standby:
-            vehicle = await_takeover()
-            if vehicle is None:
+            told = await_takeover(on_standby=spare.build)
+            if told.vehicle is None:
+                spare.close()
                 rclpy.try_shutdown()
                 return 0
-            kwargs["namespace"] = f"/{vehicle}"
-        node = FormationControllerNode(**kwargs)
+            node = spare.take(told.vehicle)
+        else:
+            node = FormationControllerNode()
         ex = make_executor(node.context)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        spare.close()
         rclpy.try_shutdown()
         return 2
     try:

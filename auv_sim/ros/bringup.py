@@ -129,6 +129,8 @@ def acquire_domain(requested: int | None = None) -> DomainLock:
 # ----------------------------------------------------------------------------- processes
 SPARE = "spare"
 """The warm spare controller's process name (``--restart-on-crash``, one controller process per vehicle)."""
+STANDBY_WAIT_S = 30.0
+"""How long the mission's start waits for the warm spare's dormant nodes [s wall]."""
 
 
 class Fleet:
@@ -149,6 +151,19 @@ class Fleet:
 
     def log_path(self, name: str) -> Path:
         return self.logdir / f"{name}.log"
+
+    def stand_by(self, names: list[str]) -> bool:
+        """Tell the warm spare to build a dormant node for each of ``names`` (see
+        :data:`auv_formation.ros.controller.STANDBY`); False when there is no live spare."""
+        p = self.procs.get(SPARE)
+        if p is None or p.poll() is not None or p.stdin is None:
+            return False
+        try:
+            p.stdin.write(f"standby {' '.join(names)}\n".encode())
+            p.stdin.flush()
+        except OSError:
+            return False
+        return True
 
     def take_over(self, name: str) -> bool:
         """Make the warm spare (``python -m auv_formation.controller --standby``) the controller of vehicle
@@ -314,9 +329,12 @@ class Mission:
         # The controllers' outputs must reach the monitor and the recorder from their first message:
         # start the simulator (which starts the mission) only once those subscriptions are matched.
         outputs = [t for i in range(sc.n) for t in (Topics(f"auv{i}").status, Topics(f"auv{i}").thrust)]
-        self._wait(lambda: (self.monitor.matched([t for t in outputs if t.endswith("formation_status")])
+        statuses = [t for t in outputs if t.endswith("formation_status")]
+        self._wait(lambda: (self.monitor.matched(statuses)
                             and (self.recorder is None or self.recorder.matched(outputs))),
                    90.0, "the controllers did not come up within 90 s (see auvN.log)")
+        if opts.restart_on_crash and not opts.one_process:
+            self._stand_by(statuses)
         fleet.start("simulator", [py, "-m", "auv_sim.simulator", *ros])
         write_json({name: p.pid for name, p in fleet.procs.items()}, self.out / "pids.json")
         self.say(f"started {sc.n} controllers and the simulator (logs in {self.out})")
@@ -334,11 +352,31 @@ class Mission:
 
     def _start_spare(self) -> None:
         """A warm spare controller for ``--restart-on-crash`` (:data:`auv_formation.ros.controller.STANDBY`):
-        it has imported everything and waits, with no node, so it is not in the ROS graph until it takes over."""
+        it imports everything beside the controllers, then waits for :meth:`_stand_by`."""
         from auv_formation.ros.controller import STANDBY
 
         self.fleet.start(SPARE, [sys.executable, "-m", "auv_formation.controller", STANDBY, *self.ros_args],
                          stdin=subprocess.PIPE)
+
+    def _stand_by(self, statuses: list[str]) -> None:
+        """Once every controller is up (so that no dormant node stands in for a missing one), the spare builds
+        a dormant node per vehicle, matched before the mission starts; a spare that has not within
+        ``STANDBY_WAIT_S`` still takes over, with a new node."""
+        if not self.fleet.stand_by([f"auv{i}" for i in range(self.sc.n)]):
+            return
+        deadline = time.monotonic() + STANDBY_WAIT_S
+        while not self.monitor.matched(statuses, publishers=2):
+            spare = self.fleet.procs[SPARE]
+            if spare.poll() is not None:
+                self.say(f"  the warm spare exited with code {spare.returncode}:\n{self.fleet.log_tail(SPARE)}")
+                self.fleet.procs.pop(SPARE)
+                return
+            if time.monotonic() > deadline:
+                self.say(f"  the warm spare's dormant nodes were not up within {STANDBY_WAIT_S:g} s (see "
+                         f"spare.log); a takeover will start a new node")
+                return
+            _check(self.fleet)
+            self.ex.spin_once(timeout_sec=0.1)
 
     def _replace(self, name: str) -> str:
         """Bring a dead controller back: the warm spare takes over, or, once it has, the dead one's command is

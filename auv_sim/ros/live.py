@@ -58,9 +58,9 @@ class MonitorNode(Node):
         """Stamp [ns] of the newest step vehicle ``name``'s controller has answered (its status), -1 before any."""
         return self.newest.get(Topics(name).status, -1)
 
-    def matched(self, topics: list[str]) -> bool:
-        """Whether our subscriptions to ``topics`` are matched to at least one publisher each."""
-        return all(self.subs[t].get_publisher_count() > 0 for t in topics)
+    def matched(self, topics: list[str], publishers: int = 1) -> bool:
+        """Whether our subscriptions to ``topics`` are matched to at least ``publishers`` publishers each."""
+        return all(self.subs[t].get_publisher_count() >= publishers for t in topics)
 
     @property
     def received(self) -> dict[str, int]:

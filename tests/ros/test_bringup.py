@@ -211,24 +211,30 @@ def test_bad_config_exits_2_without_starting_anything(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_restart_on_crash_brings_a_killed_controller_back_and_the_mission_passes(tmp_path, load):
-    # A scripted controller_crash fault kills auv2's process at t = 12 s; --restart-on-crash starts it
-    # again, it resynchronises with the lockstep simulator (which resends the step it missed) and the
-    # fleet still meets the specification.
+def test_restart_on_crash_brings_killed_controllers_back_and_the_mission_passes(tmp_path, load):
+    # Scripted controller_crash faults kill auv2's process at t = 12 s and auv3's at 20 s; with
+    # --restart-on-crash the warm spare's dormant auv2 node (matched since the start) takes over at once,
+    # and auv3 is started again (the spare is spent), which takes seconds: the lockstep simulator resends
+    # the step it misses, auv3 resynchronises, and the fleet still meets the specification.
     out = tmp_path / "restart"
     p = bringup("--out", str(out), "--duration", "35", "--restart-on-crash", "--json",
-                "--set", "faults=[{kind: controller_crash, vehicle: 2, at_s: 12}]")
+                "--set", "faults=[{kind: controller_crash, vehicle: 2, at_s: 12}, "
+                "{kind: controller_crash, vehicle: 3, at_s: 20}]")
     stdout, stderr = p.communicate(timeout=400)
     assert p.returncode == 0, stderr[-2000:]
     m = json.loads(stdout.strip().splitlines()[-1])
     kinds = [(e["event"], e["vehicle"]) for e in m["events"]]
-    assert kinds == [("controller_killed", 2), ("controller_restarted", 2)]
-    assert m["events"][1]["how"] == "the warm spare took over"
-    assert m["events"][0]["t_s"] >= 12.0
+    assert kinds == [("controller_killed", 2), ("controller_restarted", 2), ("controller_killed", 3),
+                     ("controller_restarted", 3)]
+    assert [e["how"] for e in m["events"][1::2]] == ["the warm spare took over", "restarted"]
+    assert m["events"][0]["t_s"] >= 12.0 and m["events"][2]["t_s"] >= 20.0
+    assert "standing by for auv0, auv1, auv2, auv3, auv4" in (out / "spare.log").read_text()
+    assert "/auv2/standby" in m["graph_nodes"] and "/auv3/controller" in m["graph_nodes"]
     assert m["resent_steps"] >= 1
     assert "resynchronised" in (out / "auv2.log").read_text()
+    assert "resynchronised" in (out / "auv3.log").read_text()
     assert m["funnel_violations"] == 0 and m["min_pair_distance_m"] > 0.4
-    assert not mission_leftovers(m["domain_id"])                  # the killed process's files are gone
+    assert not mission_leftovers(m["domain_id"])                  # the killed processes' files are gone
 
 
 def test_one_process_bringup_puts_every_controller_in_one_process_and_meets_the_specification(tmp_path):

@@ -534,21 +534,65 @@ def test_fuzzed_hostile_sensor_messages_never_raise_and_never_command_nan_or_bey
         node.destroy_node()
 
 
-def test_a_standby_controller_takes_the_vehicle_named_on_stdin_and_writes_to_its_log(tmp_path):
+def test_a_standby_controller_builds_what_it_is_told_then_takes_the_vehicle_named_on_stdin_and_writes_to_its_log(tmp_path):
     import io
     import os
 
     from auv_formation.ros.controller import await_takeover
 
-    assert await_takeover(io.StringIO("")) is None                       # EOF: the supervisor went away
-    with pytest.raises(ConfigError, match=r"--standby: 'x' on stdin is not a vehicle name; send auvN"):
+    assert await_takeover(io.StringIO("")).vehicle is None              # EOF: the supervisor went away
+    with pytest.raises(ConfigError, match=r"--standby: 'x' on stdin is not a vehicle name; send 'standby auvN"):
         await_takeover(io.StringIO("x\n"))
+    with pytest.raises(ConfigError, match=r"--standby: 'auv' on stdin is not a vehicle name"):
+        await_takeover(io.StringIO("standby auv1 auv\n"))
+    built = []
     saved = os.dup(1), os.dup(2)
     log = tmp_path / "auv2.log"
     try:
-        assert await_takeover(io.StringIO(f"auv2 {log}\n")) == "auv2"
+        told = await_takeover(io.StringIO(f"standby auv1 auv2\nstandby auv3\nauv2 {log}\n"), on_standby=built.append)
         os.write(1, b"to the vehicle's log\n")
     finally:
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)
+    assert (told.vehicle, told.standby, built) == ("auv2", ["auv1", "auv2", "auv3"], [["auv1", "auv2"], ["auv3"]])
     assert log.read_text() == "to the vehicle's log\n"
+
+
+def test_a_dormant_standby_node_is_matched_but_silent_and_the_one_taken_over_controls_with_its_vehicles_parameters(tmp_path):
+    from auv_formation.ros.controller import Standby
+    from auv_sim.ros.params import dump
+
+    path = tmp_path / "params.yaml"
+    path.write_text(dump(ros_parameters(SC)))
+    with ros_context() as (ctx, ex, _):
+        spare = Standby(["controller", "--ros-args", "--params-file", str(path)], context=ctx)
+        spare.build([f"auv{FOLLOWER}", "auv2"])
+        node = spare.nodes[f"auv{FOLLOWER}"]
+        assert node.get_fully_qualified_name() == f"/auv{FOLLOWER}/standby"
+        assert (node.name, node.neighbours) == (f"auv{FOLLOWER}", ["auv0", "auv2", "auv4"])   # its own section
+        assert spare.nodes["auv2"].neighbours == ["auv0", "auv1", "auv3"]
+        fake = FakeSensors(ctx, node.name, node.neighbours)
+        ex.add_node(fake.node)
+        pubs = [fake.dvl, fake.imu, fake.pressure, *fake.nb.values()]
+        # Matched while nobody spins it ...
+        assert spin_until(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs))
+        for k in range(5):
+            fake.tick(k * 40_000_000)
+            fake.publish(k * 40_000_000, REL)
+        spin_until(ex, lambda: bool(fake.commands), timeout_s=0.5)
+        assert fake.commands == []                                 # ... and silent
+        taken = spare.take(f"auv{FOLLOWER}")
+        assert taken is node and spare.nodes == {}                 # the other dormant node is gone
+        ex.add_node(taken)
+        k = 5
+
+        def commanded() -> bool:
+            nonlocal k
+            fake.tick(k * 40_000_000)
+            fake.publish(k * 40_000_000, REL)
+            k += 1
+            return bool(fake.commands)
+
+        assert spin_until(ex, commanded)
+        assert fake.commands[-1].header.frame_id == body_frame(f"auv{FOLLOWER}")
+        taken.destroy_node()
