@@ -271,7 +271,7 @@ def status_values(cfg: NodeConfig, core: FormationController, conditioner, tau: 
             if not inside[k]:
                 breaches.append(other)
         for a, axis in enumerate("uvw"[:st.v_err.shape[-1]]):
-            values += [(f"v_err.{axis}", st.v_err[0, a]), (f"rho_v.{axis}", st.rho_v[0, a])]
+            values += [(f"v_d.{axis}", st.v_d[0, a]), (f"v_err.{axis}", st.v_err[0, a]), (f"rho_v.{axis}", st.rho_v[0, a])]
         if cfg.leader and st.p_ref is not None:
             values += [(f"p_ref.{c}", float(st.p_ref[a])) for a, c in enumerate("xyz")]
             values += [(f"v_ref.{c}", float(st.v_ref[a])) for a, c in enumerate("xyz")]

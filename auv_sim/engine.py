@@ -310,7 +310,10 @@ class _BatchSink:
             self.lead_sq += lead2
             np.maximum(self.lead_max, lead2, out=self.lead_max)
             self.lead_n += 1
-        m.velocity_funnel_violations += (np.abs(st.v_err) >= st.rho_v).any(axis=(1, 2))
+        # Against ground truth, as the study's log: the true body velocity over ground minus the command.
+        nu = ground_velocity(x, self.sim.fleet.water())                   # (4, R, n)
+        v_err = np.moveaxis(nu[:self.dims], 0, -1) - st.v_d
+        m.velocity_funnel_violations += (np.abs(v_err) >= st.rho_v).any(axis=(1, 2))
         if k == self.steps - 1:
             m.schedule_delay_s = t - st.s_ref
 

@@ -45,7 +45,8 @@ class RunRecord:
     leader: int
     dims: int
     v_err: np.ndarray | None = None
-    """(K, n, dims) velocity errors seen by the controllers [m/s], if known."""
+    """(K, n, dims) velocity errors against ground truth [m/s, body axes]: the true velocity over ground
+    minus the controller's command v_d, if known (from a recording without v_d: the controller's own view)."""
     rho_v: np.ndarray | None = None
     """(K, n, dims) velocity funnel widths [m/s], if known."""
     current: np.ndarray | None = None
@@ -93,8 +94,8 @@ def _intervals(col: np.ndarray) -> list[tuple[int, int]]:
 
 
 def velocity_breaches(rec: RunRecord) -> list[dict]:
-    """Every interval during which a vehicle's velocity error (as its controller saw it) left its funnel on
-    some axis: vehicle, axis, start, end, worst |v_err| / rho_v; empty without velocity data."""
+    """Every interval during which a vehicle's velocity error left its funnel on some axis: vehicle, axis,
+    start, end, worst |v_err| / rho_v; empty without velocity data."""
     if rec.v_err is None or rec.rho_v is None:
         return []
     ratio = np.abs(rec.v_err) / rec.rho_v                 # (K, n, dims)

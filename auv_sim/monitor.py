@@ -84,11 +84,14 @@ class RecordBuilder:
         position = np.empty((K, n, 3))
         velocity = np.empty((K, n, 3))
         heading = np.empty((K, n))
+        body = np.empty((K, n, 3))
+        """True body velocity over ground [m/s, FRD]."""
         for j, nm in enumerate(names):
             rows = [self.gt[nm][s] for s in stamps]
             position[:, j] = [r[0] for r in rows]
             psi = np.array([r[1] for r in rows])
             vb = np.array([r[2] for r in rows])
+            body[:, j] = vb
             heading[:, j] = psi
             c, s = np.cos(psi), np.sin(psi)
             velocity[:, j, 0] = c * vb[:, 0] - s * vb[:, 1]
@@ -103,7 +106,10 @@ class RecordBuilder:
                     continue
                 tau[k, j] = [_f(st, f"tau.{a}") for a in "xyzn"]
                 for a, ax in enumerate("uvw"[:dims]):
-                    v_err[k, j, a] = _f(st, f"v_err.{ax}", 0.0)
+                    # Against ground truth: the true body velocity over ground minus the command (v_d.*);
+                    # a recording without the command (older bags) has only the controller's own view.
+                    v_d = st.get(f"v_d.{ax}")
+                    v_err[k, j, a] = (body[k, j, a] - float(v_d)) if v_d is not None else _f(st, f"v_err.{ax}", 0.0)
                     rho_v[k, j, a] = _f(st, f"rho_v.{ax}", math.inf)
         rho_lo = np.empty((K, len(edges)))
         rho_hi = np.empty((K, len(edges)))

@@ -39,19 +39,26 @@ def test_samples_before_a_controllers_first_funnel_take_the_next_width_not_a_bre
     assert compute_metrics(b.build(), Spec(settle_time=0.1))["funnel_violations"] == 1
 
 
-def test_a_velocity_funnel_breach_is_named_by_vehicle_axis_and_interval():
+def _velocity_record(with_command: bool) -> RecordBuilder:
+    """auv1's true sway velocity over ground leaves its 0.4 m/s funnel around a 0.1 m/s command at samples 4
+    and 5 (0.6 m/s off at worst); its own (measured) v_err says 0 throughout."""
     b = RecordBuilder()
     for k in range(10):
         ns = int(k * 40e6)
+        sway = {4: 0.6, 5: -0.5}.get(k, 0.2)
         b.add_ground_truth("auv0", ns, (0.0, 0.0, 10.0), 0.0, (0.0, 0.0, 0.0), 0.0)
-        b.add_ground_truth("auv1", ns, (1.0, 0.0, 10.0), 0.0, (0.0, 0.0, 0.0), 0.0)
+        b.add_ground_truth("auv1", ns, (1.0, 0.0, 10.0), 0.0, (0.0, sway, 0.0), 0.0)
         for name, others in (("auv0", ["auv1"]), ("auv1", ["auv0"])):
             st = _status(name, name == "auv0", others, ns * 1e-9)
-            # auv1's sway error leaves its 0.4 m/s funnel at samples 4 and 5 (0.6 m/s at worst), nothing else.
-            sway = {4: 0.5, 5: -0.6}.get(k, 0.1) if name == "auv1" else 0.0
-            st.update({"v_err.u": "0.0", "v_err.v": repr(sway), "rho_v.u": "0.4", "rho_v.v": "0.4"})
+            st.update({"v_err.u": "0.0", "v_err.v": "0.0", "rho_v.u": "0.4", "rho_v.v": "0.4"})
+            if with_command:
+                st.update({"v_d.u": "0.0", "v_d.v": "0.1" if name == "auv1" else "0.0"})
             b.add_status(name, ns, st)
-    m = compute_metrics(b.build(), Spec(settle_time=0.1))
+    return b
+
+
+def test_a_velocity_funnel_breach_is_measured_against_ground_truth_and_named_by_vehicle_axis_and_interval():
+    m = compute_metrics(_velocity_record(with_command=True).build(), Spec(settle_time=0.1))
     assert m["velocity_funnel_violations"] == 2
     assert m["velocity_breach_count"] == 1
     (vb,) = m["velocity_breaches"]
@@ -59,3 +66,5 @@ def test_a_velocity_funnel_breach_is_named_by_vehicle_axis_and_interval():
     assert (vb["start_s"], vb["end_s"]) == pytest.approx((0.16, 0.20))
     assert vb["worst_ratio"] == pytest.approx(1.5)
     assert "vehicle 1 v 0.16-0.20 s (1.50 rho_v)" in summary(m)
+    # A recording without the command (an older bag) has only the controllers' own view: no breach here.
+    assert compute_metrics(_velocity_record(with_command=False).build(), Spec(settle_time=0.1))["velocity_funnel_violations"] == 0

@@ -227,3 +227,14 @@ def test_the_orientation_guard_keeps_monte_carlo_run_75_out_of_the_figure_5_flip
         shares[speed] = _triangle_shares(log, sc, 1, 16.0) + _triangle_shares(log, sc, 3, 16.0)
     assert min(shares[0.0]) < 0.0
     assert min(shares[0.2]) > 0.5
+
+
+def test_velocity_funnels_are_checked_against_ground_truth_alike_in_the_study_and_in_a_batch():
+    """A biased DVL: each controller holds its *measured* velocity at its command, so the true velocity is
+    off by the bias and leaves the funnels; the study's log and the batch (suite, Monte Carlo) count the
+    same true violations."""
+    sc = load_scenario(None, {"duration_s": 20, "settle_time_s": 10, "sensors": {"dvl": {"bias_mps": 0.6}}})
+    m, _ = run_study(sc)
+    batch = Simulation(sc, runs=1, seeds=[sc.seed]).run()
+    assert m["velocity_funnel_violations"] > 0
+    assert batch.velocity_funnel_violations[0] == m["velocity_funnel_violations"]
