@@ -79,8 +79,9 @@ class BagWriter:
 
     def __init__(self, path: str | Path, compress: bool = True) -> None:
         self.path = Path(path)
-        if self.path.exists():
-            raise BagError(f"{self.path}: already exists; bags are never overwritten, pick another name")
+        problem = bag_folder_problem(self.path)
+        if problem:
+            raise BagError(f"{self.path}: {problem}")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         if compress:
@@ -138,6 +139,16 @@ class TopicInfo:
     msgtype: str
     count: int
     qos: list[dict]
+
+
+def bag_folder_problem(path: Path) -> str | None:
+    """Why ``path`` cannot be a new bag folder (and the fix), or None."""
+    if path.exists():
+        return "already exists; bags are never overwritten, pick another name"
+    if path.suffix == ".bag":
+        return (f"a folder named *.bag is opened as a ROS 1 bag file by rosbags and ros2 bag; name it without "
+                f".bag, e.g. {path.with_suffix('')}")
+    return None
 
 
 def open_bag(path: str | Path):

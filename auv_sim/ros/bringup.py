@@ -683,10 +683,13 @@ def main(args: list[str] | None = None) -> int:
             raise ConfigError(f"--foxglove {ns.foxglove}: the port must be 1-65535, e.g. 8765")
         # This process (domain probe, monitor) follows the same discovery rule as its children.
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = ns.discovery.upper()
+        from auv_sim.bags.io import bag_folder_problem
+
+        problem = bag_folder_problem(Path(ns.bag)) if ns.bag else None
+        if problem:
+            raise ConfigError(f"--bag {ns.bag}: {problem}")
         sc = load_scenario(ns.config, parse_sets(ns.set))
         out = run_folder(ns.out, f"{sc.name}-ros")
-        if ns.bag and Path(ns.bag).exists():
-            raise ConfigError(f"--bag {ns.bag}: exists already; bags are never overwritten, pick another name")
         lock = acquire_domain(ns.domain_id)
         try:
             print(f"ROS_DOMAIN_ID={lock.domain} (attach with: {attach_command(lock.domain, ns.discovery)})", flush=True)

@@ -42,3 +42,16 @@ def test_a_signal_during_a_write_is_held_until_the_write_is_complete(tmp_path):
         signal.signal(signal.SIGINT, old)
     with AnyReader([tmp_path / "bag"], default_typestore=TYPESTORE) as reader:
         assert [t for _, t, _ in reader.messages()] == [1_000, 2_000]
+
+
+def test_a_bag_folder_that_exists_or_is_named_dot_bag_is_refused_with_the_fix(tmp_path):
+    from auv_formation.errors import BagError
+    from auv_sim.bags.io import BagWriter
+
+    with pytest.raises(BagError, match=r"run\.bag: a folder named \*\.bag is opened as a ROS 1 bag file by rosbags "
+                                       r"and ros2 bag; name it without \.bag, e\.g\. .*/run$"):
+        BagWriter(tmp_path / "run.bag")
+    (tmp_path / "old").mkdir()
+    with pytest.raises(BagError, match=r"old: already exists; bags are never overwritten, pick another name"):
+        BagWriter(tmp_path / "old")
+    assert not (tmp_path / "run.bag").exists()

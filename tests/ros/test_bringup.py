@@ -209,6 +209,12 @@ def test_bad_config_exits_2_without_starting_anything(tmp_path):
     assert err.strip().startswith("error: fleet.edges on the desired formation: not infinitesimally rigid")
     assert "Traceback" not in err
     assert not (tmp_path / "x").exists()
+    p = bringup("--bag", str(tmp_path / "run.bag"), "--out", str(tmp_path / "y"))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2
+    assert err.strip().startswith(f"error: --bag {tmp_path / 'run.bag'}: a folder named *.bag is opened as a ROS 1 "
+                                  f"bag file by rosbags and ros2 bag; name it without .bag, e.g. {tmp_path / 'run'}")
+    assert not (tmp_path / "y").exists() and not (tmp_path / "run.bag").exists()
 
 
 def test_restart_on_crash_brings_killed_controllers_back_and_the_mission_passes(tmp_path, load):
