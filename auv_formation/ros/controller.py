@@ -37,7 +37,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import FluidPressure, Imu
 
 from auv_formation import cdr, onboard, streams
-from auv_formation.conventions import Topics, body_frame
+from auv_formation.conventions import Topics, body_frame, vehicle_index
 from auv_formation.errors import ConfigError
 from auv_formation.estimation import MeasurementConditioner
 from auv_formation.params import controller_parameter_defaults, trajectory_parameter_defaults
@@ -277,8 +277,6 @@ def await_takeover(stream=None, on_standby=None) -> Takeover:
     line is passed to ``on_standby(vehicles)`` as it comes."""
     import os
 
-    from auv_formation.conventions import vehicle_index
-
     stream = stream or sys.stdin
     standby: list[str] = []
     while True:
@@ -335,7 +333,7 @@ class Standby:
                 self.nodes[v] = FormationControllerNode(STANDBY_NODE, namespace=f"/{v}",
                                                         parameter_overrides=vehicle_overrides(self.argv, v),
                                                         **self.kwargs)
-        print(f"standing by for {', '.join(sorted(self.nodes, key=lambda n: int(n[3:])))}", flush=True)
+        print(f"standing by for {', '.join(sorted(self.nodes, key=vehicle_index))}", flush=True)
 
     def take(self, vehicle: str) -> FormationControllerNode:
         """``vehicle``'s controller: its dormant node, or a new one; the other dormant nodes are destroyed."""

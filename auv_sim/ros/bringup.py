@@ -152,33 +152,39 @@ class Fleet:
     def log_path(self, name: str) -> Path:
         return self.logdir / f"{name}.log"
 
-    def stand_by(self, names: list[str]) -> bool:
-        """Tell the warm spare to build a dormant node for each of ``names`` (see
-        :data:`auv_formation.ros.controller.STANDBY`); False when there is no live spare."""
+    def _tell_spare(self, line: str, last: bool) -> bool:
+        """Write ``line`` to the warm spare's stdin (closed after the ``last`` one); False without a live spare."""
         p = self.procs.get(SPARE)
         if p is None or p.poll() is not None or p.stdin is None:
             return False
         try:
-            p.stdin.write(f"standby {' '.join(names)}\n".encode())
-            p.stdin.flush()
+            p.stdin.write(f"{line}\n".encode())
+            p.stdin.close() if last else p.stdin.flush()
         except OSError:
             return False
         return True
+
+    def stand_by(self, names: list[str]) -> bool:
+        """Tell the warm spare to build a dormant node for each of ``names`` (see
+        :data:`auv_formation.ros.controller.STANDBY`); False when there is no live spare."""
+        return self._tell_spare(f"standby {' '.join(names)}", last=False)
 
     def take_over(self, name: str) -> bool:
         """Make the warm spare (``python -m auv_formation.controller --standby``) the controller of vehicle
         ``name``: it is told the vehicle and its log file, and is ``name``'s process from now on (its command
         stays the original one, for a later plain restart). False when there is no live spare."""
-        p = self.procs.get(SPARE)
-        if p is None or p.poll() is not None or p.stdin is None:
-            return False
-        try:
-            p.stdin.write(f"{name} {self.log_path(name)}\n".encode())
-            p.stdin.close()
-        except OSError:
+        if not self._tell_spare(f"{name} {self.log_path(name)}", last=True):
             return False
         self.procs[name] = self.procs.pop(SPARE)
         return True
+
+    def drop_dead_spare(self) -> str | None:
+        """Forget a warm spare that has exited; what to say about it (None while it lives or when there is none)."""
+        p = self.procs.get(SPARE)
+        if p is None or p.poll() is None:
+            return None
+        self.procs.pop(SPARE)
+        return f"  the warm spare exited with code {p.returncode}:\n{self.log_tail(SPARE)}"
 
     def kill(self, name: str) -> None:
         """SIGKILL one process (a scripted controller crash)."""
@@ -366,10 +372,9 @@ class Mission:
             return
         deadline = time.monotonic() + STANDBY_WAIT_S
         while not self.monitor.matched(statuses, publishers=2):
-            spare = self.fleet.procs[SPARE]
-            if spare.poll() is not None:
-                self.say(f"  the warm spare exited with code {spare.returncode}:\n{self.fleet.log_tail(SPARE)}")
-                self.fleet.procs.pop(SPARE)
+            gone = self.fleet.drop_dead_spare()
+            if gone:
+                self.say(gone)
                 return
             if time.monotonic() > deadline:
                 self.say(f"  the warm spare's dormant nodes were not up within {STANDBY_WAIT_S:g} s (see "
@@ -421,10 +426,11 @@ class Mission:
                 self.events.append({"t_s": t_sim, "event": "controller_killed", "vehicle": vehicle, "fault_at_s": at})
                 self.say(f"  fault: killed {name}'s controller at t = {t_sim:.1f} s")
             if opts.restart_on_crash:
+                gone = fleet.drop_dead_spare()
+                if gone:
+                    self.say(gone)
                 for name, code in fleet.dead().items():
-                    if name == SPARE:
-                        self.say(f"  the warm spare exited with code {code}:\n{fleet.log_tail(SPARE)}")
-                        fleet.procs.pop(SPARE)
+                    if name == SPARE:           # (died just now: dropped on the next pass)
                         continue
                     if name in ("simulator", "foxglove") or restarts.get(name, 0) >= opts.max_restarts:
                         continue
