@@ -93,18 +93,15 @@ def _intervals(col: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(flips[0::2].tolist(), flips[1::2].tolist()))
 
 
-def velocity_breaches(rec: RunRecord) -> list[dict]:
-    """Every interval during which a vehicle's velocity error left its funnel on some axis: vehicle, axis,
-    start, end, worst |v_err| / rho_v; empty without velocity data."""
-    if rec.v_err is None or rec.rho_v is None:
-        return []
-    ratio = np.abs(rec.v_err) / rec.rho_v                 # (K, n, dims)
+def velocity_breaches(t: np.ndarray, ratio: np.ndarray) -> list[dict]:
+    """Every interval during which a vehicle's velocity error left its funnel on some axis, from the times
+    (K,) [s] and ``ratio`` = |v_err| / rho_v (K, n, dims): vehicle, axis, start, end, worst ratio."""
     out = []
     for i in range(ratio.shape[1]):
         for a in range(ratio.shape[2]):
             col = ratio[:, i, a]
             for lo, hi in _intervals(col >= 1.0):
-                out.append({"vehicle": i, "axis": "uvw"[a], "start_s": float(rec.t[lo]), "end_s": float(rec.t[hi - 1]),
+                out.append({"vehicle": i, "axis": "uvw"[a], "start_s": float(t[lo]), "end_s": float(t[hi - 1]),
                             "worst_ratio": float(col[lo:hi].max())})
     out.sort(key=lambda d: d["start_s"])
     return out
@@ -232,9 +229,10 @@ def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) 
     if rec.s_ref is not None and len(rec.t) and np.isfinite(rec.s_ref[-1]):
         m["schedule_delay_s"] = float(rec.t[-1] - rec.s_ref[-1])
     if rec.v_err is not None and rec.rho_v is not None:
-        m["velocity_funnel_violations"] = int((np.abs(rec.v_err) >= rec.rho_v).any(axis=(1, 2)).sum())
-        m["max_velocity_error_ratio"] = float((np.abs(rec.v_err) / rec.rho_v).max())
-        vb = velocity_breaches(rec)
+        ratio = np.abs(rec.v_err) / rec.rho_v                 # (K, n, dims)
+        m["velocity_funnel_violations"] = int((ratio >= 1.0).any(axis=(1, 2)).sum())
+        m["max_velocity_error_ratio"] = float(ratio.max())
+        vb = velocity_breaches(rec.t, ratio)
         m["velocity_breaches"] = vb[:50]
         m["velocity_breach_count"] = len(vb)
     br = breaches(rec)

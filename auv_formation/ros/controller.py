@@ -22,7 +22,6 @@ from __future__ import annotations
 import copy
 import math
 import sys
-from dataclasses import dataclass
 
 import numpy as np
 import rclpy
@@ -263,36 +262,25 @@ STANDBY_NODE = "standby"
 """The node name of a dormant spare (and of the controller it becomes)."""
 
 
-@dataclass
-class Takeover:
-    """What the supervisor told a spare: the vehicle to control, and the vehicles to stand by for."""
-
-    vehicle: str | None
-    """None at end of input."""
-    standby: list[str]
-
-
-def await_takeover(stream=None, on_standby=None) -> Takeover:
-    """Read the supervisor's lines (see :data:`STANDBY`) until a takeover or end of input; each ``standby``
-    line is passed to ``on_standby(vehicles)`` as it comes."""
+def await_takeover(stream=None, on_standby=None) -> str | None:
+    """Read the supervisor's lines (see :data:`STANDBY`) until a takeover: the vehicle to control, None at
+    end of input; each ``standby`` line's vehicles are passed to ``on_standby(vehicles)`` as it comes."""
     import os
 
     stream = stream or sys.stdin
-    standby: list[str] = []
     while True:
         try:
             line = stream.readline()
         except KeyboardInterrupt:
-            return Takeover(None, standby)
+            return None
         words = line.split()
         if not words:
-            return Takeover(None, standby)
+            return None
         bad = [w for w in (words[1:] if words[0] == STANDBY_NODE else words[:1]) if vehicle_index(w) is None]
         if bad:
             raise ConfigError(f"{STANDBY}: {bad[0]!r} on stdin is not a vehicle name; send 'standby auvN ...' "
                               f"or auvN (and a log file)")
         if words[0] == STANDBY_NODE:
-            standby += words[1:]
             if on_standby is not None:
                 on_standby(words[1:])
             continue
@@ -301,7 +289,7 @@ def await_takeover(stream=None, on_standby=None) -> Takeover:
             os.dup2(fd, 1)
             os.dup2(fd, 2)
             os.close(fd)
-        return Takeover(words[0], standby)
+        return words[0]
 
 
 def vehicle_overrides(argv: list[str], vehicle: str) -> list[Parameter]:
@@ -356,12 +344,12 @@ def main(args: list[str] | None = None) -> int:
     spare = Standby(argv)
     try:
         if standby:
-            told = await_takeover(on_standby=spare.build)
-            if told.vehicle is None:
+            vehicle = await_takeover(on_standby=spare.build)
+            if vehicle is None:
                 spare.close()
                 rclpy.try_shutdown()
                 return 0
-            node = spare.take(told.vehicle)
+            node = spare.take(vehicle)
         else:
             node = FormationControllerNode()
         ex = make_executor(node.context)

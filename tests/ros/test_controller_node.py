@@ -540,7 +540,7 @@ def test_a_standby_controller_builds_what_it_is_told_then_takes_the_vehicle_name
 
     from auv_formation.ros.controller import await_takeover
 
-    assert await_takeover(io.StringIO("")).vehicle is None              # EOF: the supervisor went away
+    assert await_takeover(io.StringIO("")) is None                       # EOF: the supervisor went away
     with pytest.raises(ConfigError, match=r"--standby: 'x' on stdin is not a vehicle name; send 'standby auvN"):
         await_takeover(io.StringIO("x\n"))
     with pytest.raises(ConfigError, match=r"--standby: 'auv' on stdin is not a vehicle name"):
@@ -554,7 +554,7 @@ def test_a_standby_controller_builds_what_it_is_told_then_takes_the_vehicle_name
     finally:
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)
-    assert (told.vehicle, told.standby, built) == ("auv2", ["auv1", "auv2", "auv3"], [["auv1", "auv2"], ["auv3"]])
+    assert (told, built) == ("auv2", [["auv1", "auv2"], ["auv3"]])
     assert log.read_text() == "to the vehicle's log\n"
 
 
