@@ -37,13 +37,16 @@ import numpy as np
 from auv_formation.errors import ConfigError
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, out_help, run_folder, run_main, write_json
 from auv_sim.engine import BatchMetrics, Simulation
+from auv_sim.metrics import check_spec, checks_of
 from auv_sim.scenario import Scenario, load_scenario
 
 #: Columns of ``runs.csv``, in order: name, then how to read it from the batch metrics.
-COLUMNS = ("run", "seed", "passed", "funnel_violations", "funnel_violations_after_settle",
+COLUMNS = ("run", "seed", "passed", "failed", "funnel_violations", "funnel_violations_after_settle",
            "first_violation_s", "settling_time_s", "max_abs_edge_error_after_settle_m",
            "min_edge_distance_m", "max_edge_distance_m", "min_pair_distance_m",
-           "leader_tracking_rms_m", "max_thrust_n", "velocity_funnel_violations", "initial_draws")
+           "leader_tracking_rms_m", "leader_tracking_max_after_settle_m", "max_thrust_n", "saturated_share",
+           "velocity_funnel_violations", "schedule_delay_s", "shape_error_after_settle_m", "initial_draws")
+"""``failed``: the short names (the suite's columns) of the checks a run fails or could not evaluate."""
 
 
 def admissible_initial(sc: Scenario, rng: np.random.Generator, max_draws: int = 1000) -> tuple[np.ndarray, int]:
@@ -91,16 +94,22 @@ def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> t
         draws.append(k)
     sim = Simulation(sc, x0=np.stack(starts, axis=1), runs=runs, seeds=seeds, plant_perturbation=perturbation)
     m = sim.run()
-    passed = m.passed(sc.spec)
+    verdicts = [check_spec(m.run(r), sc.spec) for r in range(runs)]
+    columns = {c.name: c.column for c in checks_of(sc.spec)}
     table = {
-        "run": np.arange(runs), "seed": np.array(seeds), "passed": passed,
+        "run": np.arange(runs), "seed": np.array(seeds),
+        "passed": np.array([v["passed"] for v in verdicts]),
+        "failed": [" ".join(columns[name] for name, ok in v["checks"].items() if ok is not True) for v in verdicts],
+        "verdicts": verdicts,
         "funnel_violations": m.funnel_violations, "funnel_violations_after_settle": m.funnel_violations_after_settle,
         "first_violation_s": m.first_violation_s, "settling_time_s": m.settling_time_s,
         "max_abs_edge_error_after_settle_m": m.max_abs_edge_error_after_settle_m,
         "min_edge_distance_m": m.min_edge_distance_m, "max_edge_distance_m": m.max_edge_distance_m,
         "min_pair_distance_m": m.min_pair_distance_m, "leader_tracking_rms_m": m.leader_tracking_rms_m,
-        "max_thrust_n": m.max_thrust_n, "velocity_funnel_violations": m.velocity_funnel_violations,
-        "initial_draws": np.array(draws),
+        "leader_tracking_max_after_settle_m": m.leader_tracking_max_after_settle_m,
+        "max_thrust_n": m.max_thrust_n, "saturated_share": m.saturated_share,
+        "velocity_funnel_violations": m.velocity_funnel_violations, "schedule_delay_s": m.schedule_delay_s,
+        "shape_error_after_settle_m": m.shape_error_after_settle_m, "initial_draws": np.array(draws),
     }
     return m, table
 
@@ -126,8 +135,21 @@ def summarise(sc: Scenario, table: dict, wall: float, perturbation: float) -> di
         "spec": {"safety_distance_m": f.safety_distance, "sensing_range_m": f.sensing_range,
                  "steady_state_error_m": f.steady_state_error, "settle_time_s": sc.settle_time},
     }
+    s["failed_checks"] = failed_checks(table["verdicts"])
     s["passed"] = s["runs_passed"] == runs
     return s
+
+
+def failed_checks(verdicts: list[dict]) -> dict:
+    """Per check that some run fails (or could not evaluate): how many runs, which, and how the first of
+    them missed (:func:`auv_sim.metrics.check_spec`'s ``missed``)."""
+    out: dict = {}
+    for r, v in enumerate(verdicts):
+        for name, ok in v["checks"].items():
+            if ok is not True:
+                entry = out.setdefault(name, {"runs": [], "first": v["missed"].get(name, "not evaluated")})
+                entry["runs"].append(r)
+    return out
 
 
 def write_csv(table: dict, path: Path) -> Path:
@@ -139,7 +161,10 @@ def write_csv(table: dict, path: Path) -> Path:
             row = []
             for c in COLUMNS:
                 v = table[c][k]
-                row.append(int(v) if isinstance(v, (np.integer, np.bool_)) else (f"{v:.6g}" if np.isfinite(v) else ""))
+                if isinstance(v, str):
+                    row.append(v)
+                else:
+                    row.append(int(v) if isinstance(v, (np.integer, np.bool_)) else (f"{v:.6g}" if np.isfinite(v) else ""))
             w.writerow(row)
     return path
 
@@ -210,6 +235,9 @@ def main(args: list[str] | None = None) -> int:
         print(f"worst: max |e| after settling {s['max_abs_edge_error_after_settle_m']:.3f} m, closest pair "
               f"{s['min_pair_distance_m']:.3f} m (run {s['min_pair_run']}), peak thrust {s['max_thrust_n']:.1f} N, "
               f"settling median {s['settling_time_s']['median']:.1f} s")
+        for name, entry in s["failed_checks"].items():
+            print(f"  {name}: missed by {len(entry['runs'])} of {s['runs']} runs {entry['runs']}; "
+                  f"run {entry['runs'][0]}: {entry['first']}")
         print(f"{wall:.1f} s wall, {s['vehicle_seconds_per_wall_second']:.0f} vehicle-seconds per wall second; "
               f"wrote {out / 'runs.csv'}, {out / 'summary.json'}" + ("" if ns.no_figure else f", {out / 'montecarlo.png'}"))
         if ns.json:

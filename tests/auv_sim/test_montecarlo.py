@@ -57,7 +57,18 @@ def test_failing_specification_exits_1(tmp_path, capsys):
     code = montecarlo.main(["--runs", "3", "--out", str(tmp_path), "--no-figure", "--set", "duration_s=30",
                             "--set", "controller.gains.k_E=0.0001", "--jitter", "0.3"])
     assert code == 1
-    assert "/3 runs meet the specification" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "/3 runs meet the specification" in out
+    # Each failed check is named with its runs and how the first of them missed, in the table and the summary.
+    rows = list(csv.DictReader((tmp_path / "runs.csv").open()))
+    assert all(r["failed"] and r["passed"] == "0" for r in rows)
+    assert "ss" in rows[0]["failed"].split()
+    failed = json.loads((tmp_path / "summary.json").read_text())["failed_checks"]
+    steady = "steady state: max |e| after 25 s below 0.1 m"
+    assert 0 in failed[steady]["runs"]
+    assert f"  {steady}: missed by {len(failed[steady]['runs'])} of 3 runs {failed[steady]['runs']}; run 0: " \
+           "max_abs_edge_error_after_settle_m = " in out
+    assert sorted({r for entry in failed.values() for r in entry["runs"]}) == [0, 1, 2]
     rows = list(csv.DictReader((tmp_path / "runs.csv").open()))
     assert not all(int(r["passed"]) for r in rows)
 
