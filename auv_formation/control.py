@@ -64,7 +64,7 @@ class Law:
 
 LAWS = {law.name: law for law in (
     Law("ppc", prescribed=True, additions=True, give_up=True,
-        gains=("k_E", "k_E_neighbours", "k_P", "k_V", "k_I", "k_F", "k_Vi")),
+        gains=("k_E", "k_E_neighbours", "k_E_leader", "k_P", "k_V", "k_I", "k_F", "k_Vi")),
     Law("paper", prescribed=True, additions=False, give_up=False, gains=("k_E", "k_P", "k_V")),
     Law("gradient", prescribed=False, additions=True, give_up=False, gains=("k_G", "k_P", "k_V", "k_I", "k_F", "k_Vi")),
 )}
@@ -86,6 +86,14 @@ class Gains:
     sampled loop keeps its margin for late commands whatever the graph (0: k_E for every vehicle). Each
     vehicle counts its own neighbours: decentralized. Scaling a vehicle's rows of ``-k_E R^T Xi_E E`` by
     a positive factor keeps the paper's Lyapunov argument (``R K R^T`` is positive semidefinite)."""
+    k_E_leader: float = option(0.7, "k_E_leader", low=0, low_open=True)
+    """The leader's distance-law gain as a share of its k_E (1: the paper's, where the leader answers its
+    edges as every follower does). Below 1 the followers give way first in a turn and the leader strays
+    less from its reference: with 1, followers lagging in the first corners of a 25-vehicle lattice pull
+    the leader more than 0.5 m off it (Monte Carlo +-30 %: 40 of 50 runs pass; 50 of 50 with 0.7 and 0.5;
+    37 with 0.0001, where the followers alone absorb every lag and leave their funnels; docs/control.md).
+    A positive factor on the leader's rows of ``-k_E R^T Xi_E E`` keeps the paper's Lyapunov argument, as
+    ``k_E_neighbours`` does."""
     k_P: float = option(1.0, "k_P", low=0, low_open=True)
     """Leader position gain [1/s] (paper: 5)."""
     k_V: float = option(14.0, "k_V", low=0, low_open=True)
@@ -396,8 +404,12 @@ class ConditionerSpec:
     """Track each neighbour with an alpha-beta filter: its velocity over ground for the ``k_F`` feedforward,
     and latency compensation of noisy, late measurements (the distance law sees the raw measurement
     unless ``smooth``)."""
-    alpha: float = option(0.3, "alpha", low=0, low_open=True, high=1)
-    """Alpha-beta position gain per update (0 < alpha <= 1; beta = alpha^2 / (2 - alpha))."""
+    alpha: float = option(0.0, "alpha", low=0, high=1)
+    """Alpha-beta position gain per update (0 < alpha <= 1; beta = alpha^2 / (2 - alpha)); 0: the rule
+    of :func:`filter_alpha`, from ``position_noise_m`` (:meth:`ControllerSpec.conditioner`)."""
+    position_noise: float = option(0.0, "position_noise_m", low=0, unit="m")
+    """White noise of a relative-position fix per axis (1 sigma) [m] that the filter is tuned for: the
+    sonar's datasheet on a vehicle; in a scenario, ``sensors.relative.noise_m`` unless set here."""
     neighbour_timeout_s: float = option(1.0, "neighbour_timeout_s", low=0, low_open=True, unit="s")
     dvl_timeout_s: float = option(1.0, "dvl_timeout_s", low=0, low_open=True, unit="s")
     imu_timeout_s: float = option(0.5, "imu_timeout_s", low=0, low_open=True, unit="s")
@@ -418,6 +430,47 @@ class ConditionerSpec:
     @property
     def beta(self) -> float:
         return self.alpha * self.alpha / (2.0 - self.alpha)
+
+
+FEEDFORWARD_NOISE_SHARE = 0.05
+"""Share of the velocity funnel's steady width ``rho_v,inf`` that the noise of a neighbour's estimated
+velocity may take (it enters ``v_d`` through ``k_F``, and the velocity funnel sees it as error; the
+distance law's own answer to the same noise takes about as much again at the default ``k_E``)."""
+
+MAX_FILTER_ALPHA = 0.5
+"""Upper bound of the rule's alpha (exact fixes get it). Measured (``python -m auv_sim.study --set
+duration_s=40 --set thrusters.latency_s=0.04 --set controller.predictor.lockstep_horizon_s=0 --set
+controller.measurements.alpha=A``): with every command one period late, a feedforward that answers
+within a period drives the paper's mission into a +-30 N limit cycle at alpha 0.9 (23 % of samples
+saturated), touches 30 N at 0.6 and peaks at 8.7 N at 0.55 and 8.2 N at 0.5 (0.3: 8.1 N)."""
+
+
+def velocity_noise_gain(alpha: float) -> float:
+    """Standard deviation of an alpha-beta filter's velocity estimate per unit of ``noise / period`` for
+    white position noise (Kalata's variance ratio, beta = alpha^2 / (2 - alpha)):
+    ``sigma_w = sigma_n / T sqrt(2 beta^2 / (alpha (4 - 2 alpha - beta)))``."""
+    beta = alpha * alpha / (2.0 - alpha)
+    return math.sqrt(2.0 * beta * beta / (alpha * (4.0 - 2.0 * alpha - beta)))
+
+
+def filter_alpha(position_noise: float, period: float, velocity_noise: float) -> float:
+    """The neighbour filter's gain: the largest alpha in (0, 1] whose velocity estimate's noise stays within
+    ``velocity_noise`` [m/s] for fixes of ``position_noise`` [m, 1 sigma] every ``period`` [s].
+
+    The filter's lag is what a follower's feedforward copies late (the further a follower from the leader,
+    the more filters in series: a 25-vehicle lattice's schedule depends on it), its noise what the velocity
+    funnel must absorb. Fixes come at most once per control step, so ``period`` is the control period
+    (the noisiest case). The result is capped at :data:`MAX_FILTER_ALPHA` (exact fixes, noise 0, get the
+    cap: the fastest feedforward the loop tolerates with commands a period late).
+    """
+    top = MAX_FILTER_ALPHA
+    if position_noise <= 0.0 or velocity_noise_gain(top) * position_noise / period <= velocity_noise:
+        return top
+    lo, hi = 0.0, top            # velocity_noise_gain rises monotonically with alpha
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if velocity_noise_gain(mid) * position_noise / period <= velocity_noise else (lo, mid)
+    return lo
 
 
 @dataclass(frozen=True)
@@ -456,6 +509,16 @@ class ControllerSpec:
         self.check_law_gains()
         check_whole_periods(self.predictor.horizon, "controller.predictor.horizon_s", self.rate_hz)
         check_whole_periods(self.predictor.lockstep_horizon, "controller.predictor.lockstep_horizon_s", self.rate_hz)
+
+    def conditioner(self) -> ConditionerSpec:
+        """``measurements`` with its filter gain resolved: ``alpha`` as given, or for ``alpha: 0`` the rule
+        of :func:`filter_alpha` from ``position_noise_m``, the control period and a tenth
+        (:data:`FEEDFORWARD_NOISE_SHARE`) of the narrowest steady velocity funnel."""
+        m = self.measurements
+        if m.alpha > 0.0:
+            return m
+        share = FEEDFORWARD_NOISE_SHARE * min(self.velocity_funnel.rho_inf[:self.dims])
+        return dataclasses.replace(m, alpha=filter_alpha(m.position_noise, 1.0 / self.rate_hz, share))
 
     def check_law_gains(self) -> None:
         """Raise when a gain that the chosen law does not read is set (differs from its default)."""
@@ -813,14 +876,18 @@ class FormationController:
         self.reset()
 
     def _distance_gain(self) -> float | np.ndarray:
-        """k_E, or per half-edge ``k_E min(1, k_E_neighbours / neighbours of its owner)`` (law ``ppc``)."""
+        """k_E, or (law ``ppc``) per half-edge ``k_E min(1, k_E_neighbours / neighbours of its owner)``,
+        times ``k_E_leader`` on the leader's own half-edges."""
         gains = self.spec.gains
-        if not (self.law.additions and gains.k_E_neighbours > 0 and self.owner.size):
+        if not (self.law.additions and self.owner.size):
             return gains.k_E
-        degree = np.bincount(self.owner, minlength=self.n)[self.owner]
-        if degree.max() <= gains.k_E_neighbours:
-            return gains.k_E
-        return gains.k_E * np.fmin(1.0, gains.k_E_neighbours / degree)
+        k = np.full(self.owner.shape, gains.k_E)
+        if gains.k_E_neighbours > 0:
+            degree = np.bincount(self.owner, minlength=self.n)[self.owner]
+            k *= np.fmin(1.0, gains.k_E_neighbours / degree)
+        if self._lead_h is not None:
+            k[self._lead_h] *= gains.k_E_leader
+        return float(k[0]) if np.all(k == k[0]) else k
 
     def reset(self) -> None:
         """Forget the velocity funnels' initial widths and the integrators (e.g. after a restart)."""

@@ -111,6 +111,9 @@ class MeasurementConditioner:
     """Validated, held (and optionally filtered) measurements of the vehicles a controller serves."""
 
     def __init__(self, spec: ConditionerSpec, n: int, owner: np.ndarray, batch_shape: tuple[int, ...] = ()) -> None:
+        if spec.filter and not spec.alpha > 0.0:
+            raise ValueError("MeasurementConditioner needs the filter gain resolved: pass ControllerSpec.conditioner(), "
+                             "not ControllerSpec.measurements (alpha 0 is the rule's placeholder)")
         self.spec = spec
         self.n = n
         self.owner = np.asarray(owner, dtype=np.intp)

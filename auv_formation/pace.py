@@ -43,7 +43,7 @@ class PaceSpec:
     """False: the reference runs on the mission clock (the paper's leader)."""
     edge_slow: float = option(0.4, "edge_slow", low=0)
     """Own |edge error| / rho_inf above which the reference slows."""
-    edge_stop: float = option(0.8, "edge_stop", low=0, low_open=True)
+    edge_stop: float = option(1.5, "edge_stop", low=0, low_open=True)
     """... and at which it stops (> edge_slow)."""
     track_slow: float = option(0.15, "track_slow_m", low=0, unit="m")
     """Own distance from the reference above which it slows [m]."""
@@ -51,7 +51,7 @@ class PaceSpec:
     """... and at which it stops [m] (> track_slow_m)."""
     response: float = option(1.0, "response_s", low=0, low_open=True, unit="s")
     """Time constant of the pace's critically damped filter [s]."""
-    max_turn_rate: float = option(20.0, "max_turn_rate_dps", low=0, low_open=True, unit="deg/s")
+    max_turn_rate: float = option(25.0, "max_turn_rate_dps", low=0, low_open=True, unit="deg/s")
     """Largest heading rate of the reference [deg/s]: turns are taken slower than the schedule if needed."""
     lookahead: float = option(4.0, "lookahead_s", low=0, unit="s")
     """How far ahead on the schedule the turn limit looks [s] (the pace needs about 3 response_s to slow)."""

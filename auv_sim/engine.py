@@ -153,7 +153,7 @@ class Simulation:
                 self.fleet.suite = SensorSuite(sc.sensors, self.fleet.sensors, n, sc.control_period,
                                                [np.random.default_rng(s + 3) for s in self.fleet.seeds] if B else
                                                np.random.default_rng(self.fleet.seeds[0] + 3), batch_shape=B)
-            self.conditioner = MeasurementConditioner(sc.controller.measurements, n, self.owner, batch_shape=B)
+            self.conditioner = MeasurementConditioner(sc.controller.conditioner(), n, self.owner, batch_shape=B)
 
     @property
     def x(self) -> np.ndarray:

@@ -224,6 +224,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     initial = initial_from_section(top.section("initial"), formation.n)
     sensors = sensors_from_section(top.section("sensors"))
     thrusters = thrusters_from_section(top.section("thrusters"))
+    controller = _tuned_for_sensors(controller, data, sensors)
     faults = faults_from_list(top.raw("faults", []), formation.n)
     spec = spec_from_section(top.section("spec"), controller, thrusters, settle, formation.q[:, :controller.dims])
     top.close()
@@ -253,6 +254,16 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
                   source=source)
     sc.check_initial(sc.initial_state())
     return sc
+
+
+def _tuned_for_sensors(controller: ControllerSpec, data: dict, sensors: SensorsSpec) -> ControllerSpec:
+    """The controller's neighbour filter tuned for the simulated sonar's noise
+    (``controller.measurements.position_noise_m`` defaults to ``sensors.relative.noise_m``: the vehicle
+    knows its datasheet), unless the config sets it."""
+    given = ((data.get("controller") or {}).get("measurements") or {})
+    if "position_noise_m" in given or sensors.relative.noise == controller.measurements.position_noise:
+        return controller
+    return replace(controller, measurements=replace(controller.measurements, position_noise=sensors.relative.noise))
 
 
 def water_speed_at(force: float, plant) -> float:

@@ -63,7 +63,7 @@ class FormationControllerNode(Node):
         self.mission_start_ns = int(round(cfg.mission_start_s * 1e9))
         self.core = cfg.core()
         # Own measurements only, validated, held and (optionally) filtered: the same conditioner as the batch study.
-        self.conditioner = MeasurementConditioner(self.spec.measurements, 1, np.zeros(len(self.neighbours), dtype=np.intp))
+        self.conditioner = MeasurementConditioner(self.spec.conditioner(), 1, np.zeros(len(self.neighbours), dtype=np.intp))
         m = self.spec.measurements
         self.contacts = onboard.Contacts(self.conditioner.rejected, m.max_future_s, m.neighbour_timeout_s)
         self.gate = onboard.LockstepGate(self.mission_start_ns)

@@ -201,6 +201,24 @@ def test_a_vehicle_with_more_neighbours_than_k_E_neighbours_divides_its_distance
     assert not np.allclose(v[4.0], v[0.0])
 
 
+def test_the_leaders_distance_term_is_k_E_leader_of_the_plain_laws_and_the_followers_keep_theirs():
+    f = square(1.0)
+    owner, other, row = f.graph.half_edges()
+    p = f.q + np.random.default_rng(5).normal(scale=0.05, size=f.q.shape)
+    m = fleet_measurements(f, p, np.zeros(f.n))
+    v = {}
+    for share in (1.0, 0.7, 0.4):
+        ctrl = FormationController(ControllerSpec(gains=Gains(k_E_leader=share, k_I=0.0, k_F=0.0)), owner,
+                                   f.d_star()[row], np.arange(f.n) == f.leader, trajectory=STRAIGHT)
+        v[share] = ctrl.step(0.0, m)[1].v_d
+    followers = np.arange(f.n) != f.leader
+    np.testing.assert_allclose(v[0.7][followers], v[1.0][followers], atol=1e-12)
+    # The leader's command is its tracking plus share x its distance term: linear in the share.
+    lead = v[1.0][f.leader] - v[0.7][f.leader]
+    assert np.linalg.norm(lead) > 1e-3
+    np.testing.assert_allclose(v[1.0][f.leader] - v[0.4][f.leader], 2.0 * lead, atol=1e-12)
+
+
 def _stretched(f, psi, edge, by):
     """Measurements of the desired framework, except that both ends measure edge ``edge`` ``by`` too long."""
     m = fleet_measurements(f, f.q.astype(float), psi)

@@ -121,3 +121,30 @@ def test_without_accelerations_the_dvl_is_held():
     c.submit_dvl(ONE, np.array([[0.3, 0.1, 0.0]]), np.array([0.0]), now=0.0)
     m, _ = c.measurements(0.5)
     np.testing.assert_allclose(m.nu[0, :3], [0.3, 0.1, 0.0])
+
+
+def test_the_filter_rule_keeps_the_estimated_velocitys_noise_at_its_bound_and_exact_fixes_get_the_cap():
+    from auv_formation.control import MAX_FILTER_ALPHA, filter_alpha
+
+    # 1 cm fixes every 20 ms, 0.02 m/s allowed: the rule's alpha; the conditioner's estimate of a neighbour
+    # at rest, from those fixes, is as noisy as allowed (the bound is met, not merely respected).
+    alpha = filter_alpha(0.01, 0.02, 0.02)
+    assert 0.1 < alpha < MAX_FILTER_ALPHA
+    rng = np.random.default_rng(4)
+    c = _conditioner(filter=True, alpha=alpha)
+    w = []
+    for k in range(6000):
+        t = 0.02 * k
+        c.submit_imu(ONE, np.array([0.0]), np.array([0.0]), np.array([t]), now=t)
+        c.submit_dvl(ONE, np.zeros((1, 3)), np.array([t]), now=t)
+        c.submit_neighbours(ONE, np.array([[1.0, 0.0, 0.0]]) + rng.normal(0.0, 0.01, (1, 3)), np.array([t]), now=t)
+        m, _ = c.measurements(t)
+        w.append(m.nbr_velocity[0, 0])
+    assert np.std(w[500:]) == pytest.approx(0.02, rel=0.08)
+    assert filter_alpha(0.0, 0.02, 0.02) == MAX_FILTER_ALPHA            # exact fixes
+    assert filter_alpha(0.01, 0.02, 0.001) < filter_alpha(0.01, 0.02, 0.02) < filter_alpha(0.001, 0.02, 0.02)
+
+
+def test_a_conditioner_refuses_a_filter_whose_gain_the_rule_has_not_resolved():
+    with pytest.raises(ValueError, match="ControllerSpec.conditioner"):
+        MeasurementConditioner(ConditionerSpec(filter=True), 1, np.zeros(1, dtype=np.intp))

@@ -97,3 +97,18 @@ def test_overrides_reach_another_process_through_the_merged_copy(tmp_path):
     assert copy.formation.graph.edges == sc.formation.graph.edges
     assert load_scenario().write_merged(tmp_path / "unused.yaml") == DEFAULT_CONFIG.resolve()
     assert not (tmp_path / "unused.yaml").exists()
+
+
+def test_the_neighbour_filter_is_tuned_for_the_simulated_sonar_unless_the_config_says_otherwise():
+    from auv_formation.control import MAX_FILTER_ALPHA, filter_alpha
+
+    noisy = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml")
+    assert noisy.controller.measurements.position_noise == noisy.sensors.relative.noise == 0.01
+    # 50 Hz control, a twentieth of the 0.4 m/s velocity funnel
+    assert noisy.controller.conditioner().alpha == pytest.approx(filter_alpha(0.01, 0.02, 0.02))
+    assert load_scenario().controller.conditioner().alpha == MAX_FILTER_ALPHA          # ideal sensors
+    told = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml",
+                         {"controller": {"measurements": {"position_noise_m": 0.002}}})
+    assert told.controller.measurements.position_noise == 0.002
+    fixed = load_scenario(None, {"controller": {"measurements": {"alpha": 0.3}}})
+    assert fixed.controller.conditioner().alpha == 0.3

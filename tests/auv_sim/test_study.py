@@ -150,18 +150,21 @@ def test_noisy_late_and_lossy_sensors_still_meet_the_specification(noisy_study):
     assert m["spec"]["passed"]
 
 
-@NOISY_STUDY
-def test_without_the_accelerometer_a_slow_late_dvl_breaks_the_velocity_funnels_and_saturates(noisy_study):
-    # The same run with the DVL merely held between its (late, 20 Hz) samples: the velocity loop sees a
-    # 20-70 ms old velocity, fights it, and leaves its funnel (measured: 8 samples, 5.6 % of samples
-    # saturated against 0 and 1.7 % with the accelerometer). This is what dvl_imu fixes.
-    sc = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml",
-                       {"controller": {"measurements": {"dvl_imu": False}}})
-    m, _ = run_study(sc)
-    with_imu = noisy_study[0]
-    assert m["velocity_funnel_violations"] > with_imu["velocity_funnel_violations"]
-    assert m["saturated_share"] > 2.0 * with_imu["saturated_share"]
-    assert not m["spec"]["passed"]
+def test_without_the_accelerometer_a_slow_late_dvl_breaks_the_velocity_funnels_and_saturates():
+    # The noisy run with its DVL at 10 Hz (20 ms late), once propagated by the accelerometer and once
+    # merely held between samples: held, the velocity loop sees a 20-120 ms old velocity, fights it, and
+    # leaves its funnel (measured: 1867 samples, 35 % of samples saturated, against 1 and 0.7 % with the
+    # accelerometer). This is what dvl_imu fixes. (At the noisy config's 20 Hz the held DVL keeps the
+    # specification with this controller: 0 samples out, 1.2 % saturated against 0.6 %.)
+    runs = {}
+    for imu in (True, False):
+        sc = load_scenario(DEFAULT_CONFIG.parent / "seabed_scan_noisy.yaml",
+                           {"sensors": {"dvl": {"rate_hz": 10}}, "controller": {"measurements": {"dvl_imu": imu}}})
+        runs[imu], _ = run_study(sc)
+    held, with_imu = runs[False], runs[True]
+    assert held["velocity_funnel_violations"] > 100 * max(with_imu["velocity_funnel_violations"], 1)
+    assert held["saturated_share"] > 10.0 * with_imu["saturated_share"]
+    assert not held["spec"]["passed"]
 
 
 def test_one_period_of_thruster_latency_keeps_the_specification_two_break_it_and_the_predictor_restores_it():

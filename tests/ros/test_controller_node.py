@@ -510,7 +510,7 @@ def test_fuzzed_hostile_sensor_messages_never_raise_and_never_command_nan_or_bey
         @settings(max_examples=120, deadline=None, suppress_health_check=list(HealthCheck))
         @given(events=hs.lists(_EVENT, min_size=1, max_size=40))
         def run(events):
-            node.conditioner = MeasurementConditioner(node.spec.measurements, 1, np.zeros(len(node.neighbours), dtype=np.intp))
+            node.conditioner = MeasurementConditioner(node.spec.conditioner(), 1, np.zeros(len(node.neighbours), dtype=np.intp))
             node.inbox.have = {k: False for k in node.inbox.have}
             node.core.reset()
             node._last_step_ns = None               # (IMU-triggered by default: hostile IMU samples step it too)
