@@ -144,6 +144,8 @@ class MeasurementConditioner:
         self._have_acc = False
         self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         """Relative positions (accepted mask, body-frame value, stamp) not yet tracked by the filter."""
+        self._fresh_compass: np.ndarray | None = None
+        """The compass-axes fix of every row when the last one tracked updated them all, else None."""
 
     # -- validation --------------------------------------------------------
     def _accept(self, mask: np.ndarray, values: np.ndarray, stamp: np.ndarray, last: np.ndarray,
@@ -153,11 +155,15 @@ class MeasurementConditioner:
         offered = np.count_nonzero(mask)
         if not offered:
             return mask
+        # The usual case first, in few calls: every value finite and every offered stamp in order (a NaN
+        # stamp fails both comparisons) and not in the future.
+        ok = stamp > last
+        ok &= stamp <= now + self.spec.max_future_s
+        ok &= mask
+        if np.count_nonzero(ok) == offered and np.isfinite(values).all():
+            return ok                     # nothing rejected: no reasons to count
         vals = values.reshape(mask.shape + (-1,)) if values.ndim > mask.ndim else values[..., None]
         finite = np.isfinite(vals).all(axis=-1) & np.isfinite(stamp)
-        ok = mask & finite & (stamp > last) & (stamp <= now + self.spec.max_future_s)
-        if np.count_nonzero(ok) == offered:
-            return ok                     # nothing rejected (the usual case): no reasons to count
         bad = mask & ~finite
         self.rejected["non_finite"] += _count(bad)
         ok = mask & finite
@@ -200,12 +206,17 @@ class MeasurementConditioner:
 
     def _track_neighbours(self) -> None:
         """The alpha-beta update of every relative position submitted since the last read."""
-        for ok, rel_body, stamp in self._pending:
+        self._fresh_compass = None
+        for accepted, rel_body, stamp in self._pending:
+            self._fresh_compass = None
             # Compass axes need the owner's heading: nothing is tracked before its first IMU sample.
-            ok = ok & np.isfinite(self.t_imu[..., self.owner])
+            ok = accepted & np.isfinite(self.t_imu[..., self.owner])
             if not np.count_nonzero(ok):
                 continue
             z = rotate(rel_body, phasor(self._heading_at(stamp)))        # compass axes
+            if accepted.all():
+                # Every row's latest measurement is this one: :meth:`measurements` reuses its compass axes.
+                self._fresh_compass = z
             own_v = self._own_velocity()[..., self.owner, :]
             lag = (stamp - self.t_dr) if self.t_dr is not None else np.zeros(stamp.shape)
             q = z + self.dr[..., self.owner, :] + own_v * lag[..., None]  # the neighbour, in the DR frame
@@ -335,8 +346,10 @@ class MeasurementConditioner:
             if s.smooth:
                 compass = self.q_est + self.w_est * age[..., None] - self.dr[..., self.owner, :]
             else:
-                compass = rotate(self.rel, phasor(self._heading_at(self.t_rel)))
-                compass += (self.w_est - own_v[..., self.owner, :]) * age[..., None]
+                compass = self._fresh_compass
+                if compass is None:
+                    compass = rotate(self.rel, phasor(self._heading_at(self.t_rel)))
+                compass = compass + (self.w_est - own_v[..., self.owner, :]) * age[..., None]
             rel = rotate(compass, phasor(heading[..., self.owner]).conj())
         else:
             rel = self.rel

@@ -284,6 +284,8 @@ class SensorSuite:
         """(H, n): s @ this is the mean acquisition time of each owner's half-edges."""
         self._last_sample = {s.section: np.full(self.B + (self.H if s.per_neighbour else n,), -np.inf)
                              for s in streams.CONDITIONED}
+        self._every_row: dict[tuple, np.ndarray] = {}
+        """The all-true masks of :meth:`_due`, per shape."""
 
     def _state_at(self, s: np.ndarray, with_accel: bool = False):
         """State (8, *B, rows) and water interpolated at per-row times ``s`` (*B, rows), rows = n
@@ -322,6 +324,15 @@ class SensorSuite:
         L = st.latency_s
         if st.rate_hz is None:
             s = np.full(rows_shape, t - L)
+            if not st.dropout:
+                # A sample every step, none lost: every row is due (the mask is shared, read-only), and the
+                # newest sample is this one (the general lines below give the same, in four more calls).
+                mask = self._every_row.get(rows_shape)
+                if mask is None:
+                    mask = self._every_row[rows_shape] = np.ones(rows_shape, dtype=bool)
+                    mask.flags.writeable = False
+                self._last_sample[name] = s
+                return mask, (s if t - L >= 0.0 else np.maximum(s, 0.0))
             mask = np.ones(rows_shape, dtype=bool)
         else:
             P = 1.0 / st.rate_hz
