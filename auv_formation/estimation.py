@@ -180,6 +180,8 @@ class MeasurementConditioner:
         t_imu = self.t_imu[..., rows]
         with np.errstate(invalid="ignore"):       # (rows without an IMU sample yet are masked out)
             dt = np.where(np.isfinite(t_imu), stamp - t_imu, 0.0)
+        if not np.count_nonzero(dt):              # stamped with the IMU's own sample: its heading as is
+            return self.heading[..., rows]
         return self.heading[..., rows] + self.nu[..., rows, 3] * _clip(dt, -1.0, 1.0)
 
     def _own_velocity(self, heading: np.ndarray | None = None) -> np.ndarray:
@@ -359,10 +361,12 @@ class MeasurementConditioner:
         # Dead-reckon the USBL position to now with the DVL (the fix is slow and late).
         position = self.position.copy()
         if np.count_nonzero(usbl_ok):
-            c, sn = np.cos(heading), np.sin(heading)
-            v = self.nu[..., :3]
-            world = np.stack([c * v[..., 0] - sn * v[..., 1], sn * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
-            position = position + world * _clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)[..., None]
+            lead = _clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)
+            if np.count_nonzero(lead):               # (a fix of this very instant is used as is)
+                c, sn = np.cos(heading), np.sin(heading)
+                v = self.nu[..., :3]
+                world = np.stack([c * v[..., 0] - sn * v[..., 1], sn * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
+                position = position + world * lead[..., None]
         nbr_v = np.where(nb_ok[..., None], self.w_est, 0.0) if s.filter else None
         nu = self.nu.copy()
         late = t - self.t_dvl > 1e-9                         # a DVL sample of this very instant is used as is
