@@ -125,6 +125,17 @@ class FormationControllerNode(Node):
         return sum(self.conditioner.rejected.values())
 
     # -- parameters --------------------------------------------------------
+    def drop_backlog(self) -> int:
+        """Discard every message its DDS readers queued while nothing spun the node (a warm spare's
+        dormant node: up to a sensor queue's depth of each topic, seconds old), so a node taken over
+        computes from the next message, not by replaying stale ones through its filter; how many."""
+        dropped = 0
+        for sub in self.subscriptions:
+            with sub.handle:
+                while sub.handle.take_message(sub.msg_type, sub.raw) is not None:
+                    dropped += 1
+        return dropped
+
     def _declare(self) -> None:
         dyn = ParameterDescriptor(dynamic_typing=True)
         for name, default in controller_parameter_defaults().items():
@@ -324,8 +335,13 @@ class Standby:
         print(f"standing by for {', '.join(sorted(self.nodes, key=vehicle_index))}", flush=True)
 
     def take(self, vehicle: str) -> FormationControllerNode:
-        """``vehicle``'s controller: its dormant node, or a new one; the other dormant nodes are destroyed."""
-        node = self.nodes.pop(vehicle, None) or FormationControllerNode(namespace=f"/{vehicle}", **self.kwargs)
+        """``vehicle``'s controller: its dormant node (its queued messages dropped), or a new one; the other
+        dormant nodes are destroyed."""
+        node = self.nodes.pop(vehicle, None)
+        if node is None:
+            node = FormationControllerNode(namespace=f"/{vehicle}", **self.kwargs)
+        else:
+            node.drop_backlog()
         self.close()
         return node
 

@@ -584,6 +584,10 @@ def test_a_dormant_standby_node_is_matched_but_silent_and_the_one_taken_over_con
         taken = spare.take(f"auv{FOLLOWER}")
         assert taken is node and spare.nodes == {}                 # the other dormant node is gone
         ex.add_node(taken)
+        # It computes from the messages after the takeover: the five steps queued while it stood by are
+        # dropped, not replayed through its filter (its inputs stay empty while nothing new comes).
+        spin_until(ex, lambda: bool(fake.commands), timeout_s=0.5)
+        assert fake.commands == [] and not np.isfinite(taken.conditioner.t_imu).any()
         k = 5
 
         def commanded() -> bool:
