@@ -454,7 +454,7 @@ def velocity_noise_gain(alpha: float) -> float:
 
 
 def filter_alpha(position_noise: float, period: float, velocity_noise: float) -> float:
-    """The neighbour filter's gain: the largest alpha in (0, 1] whose velocity estimate's noise stays within
+    """The neighbour filter's gain: the largest alpha up to :data:`MAX_FILTER_ALPHA` whose velocity estimate's noise stays within
     ``velocity_noise`` [m/s] for fixes of ``position_noise`` [m, 1 sigma] every ``period`` [s].
 
     The filter's lag is what a follower's feedforward copies late (the further a follower from the leader,
@@ -512,7 +512,7 @@ class ControllerSpec:
 
     def conditioner(self) -> ConditionerSpec:
         """``measurements`` with its filter gain resolved: ``alpha`` as given, or for ``alpha: 0`` the rule
-        of :func:`filter_alpha` from ``position_noise_m``, the control period and a tenth
+        of :func:`filter_alpha` from ``position_noise_m``, the control period and a twentieth
         (:data:`FEEDFORWARD_NOISE_SHARE`) of the narrowest steady velocity funnel."""
         m = self.measurements
         if m.alpha > 0.0:
