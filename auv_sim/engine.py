@@ -116,9 +116,13 @@ class BatchMetrics:
         """Run r's checked metrics as plain Python values."""
         return {k: getattr(self, k)[r].item() for k in self.CHECKED}
 
+    def verdicts(self, spec) -> list[dict]:
+        """Per run, :func:`auv_sim.metrics.check_spec` of its metrics against ``spec``."""
+        return [check_spec(self.run(r), spec) for r in range(len(self.funnel_violations))]
+
     def passed(self, spec) -> np.ndarray:
         """Per run, whether it meets the whole specification ``spec`` (:class:`auv_sim.metrics.Spec`)."""
-        return np.array([check_spec(self.run(r), spec)["passed"] for r in range(len(self.funnel_violations))])
+        return np.array([v["passed"] for v in self.verdicts(spec)])
 
 
 class Simulation:

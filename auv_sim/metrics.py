@@ -326,6 +326,17 @@ def check_spec(m: dict, spec: Spec) -> dict:
             "missed": missed}
 
 
+def missed_checks(verdicts: list[dict]) -> dict[str, list[tuple[int, str]]]:
+    """Per check that some run fails or could not evaluate (:func:`check_spec`'s verdicts, one per run):
+    the runs' indices, each with how it missed ("not evaluated" when it could not be)."""
+    out: dict[str, list[tuple[int, str]]] = {}
+    for r, v in enumerate(verdicts):
+        for name, ok in v["checks"].items():
+            if ok is not True:
+                out.setdefault(name, []).append((r, v["missed"].get(name, "not evaluated")))
+    return out
+
+
 def summary(m: dict) -> str:
     """A few lines for the terminal."""
     spec = m["spec"]

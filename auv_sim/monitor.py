@@ -84,8 +84,7 @@ class RecordBuilder:
         position = np.empty((K, n, 3))
         velocity = np.empty((K, n, 3))
         heading = np.empty((K, n))
-        body = np.empty((K, n, 3))
-        """True body velocity over ground [m/s, FRD]."""
+        body = np.empty((K, n, 3))          # true body velocity over ground [m/s, FRD]
         for j, nm in enumerate(names):
             rows = [self.gt[nm][s] for s in stamps]
             position[:, j] = [r[0] for r in rows]

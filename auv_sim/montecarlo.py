@@ -37,7 +37,7 @@ import numpy as np
 from auv_formation.errors import ConfigError
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, out_help, run_folder, run_main, write_json
 from auv_sim.engine import BatchMetrics, Simulation
-from auv_sim.metrics import check_spec, checks_of
+from auv_sim.metrics import checks_of, missed_checks
 from auv_sim.scenario import Scenario, load_scenario
 
 #: Columns of ``runs.csv``, in order: name, then how to read it from the batch metrics.
@@ -94,7 +94,7 @@ def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> t
         draws.append(k)
     sim = Simulation(sc, x0=np.stack(starts, axis=1), runs=runs, seeds=seeds, plant_perturbation=perturbation)
     m = sim.run()
-    verdicts = [check_spec(m.run(r), sc.spec) for r in range(runs)]
+    verdicts = m.verdicts(sc.spec)
     columns = {c.name: c.column for c in checks_of(sc.spec)}
     table = {
         "run": np.arange(runs), "seed": np.array(seeds),
@@ -141,15 +141,10 @@ def summarise(sc: Scenario, table: dict, wall: float, perturbation: float) -> di
 
 
 def failed_checks(verdicts: list[dict]) -> dict:
-    """Per check that some run fails (or could not evaluate): how many runs, which, and how the first of
-    them missed (:func:`auv_sim.metrics.check_spec`'s ``missed``)."""
-    out: dict = {}
-    for r, v in enumerate(verdicts):
-        for name, ok in v["checks"].items():
-            if ok is not True:
-                entry = out.setdefault(name, {"runs": [], "first": v["missed"].get(name, "not evaluated")})
-                entry["runs"].append(r)
-    return out
+    """Per check that some run fails (or could not evaluate): which runs, and how the first of them missed
+    (:func:`auv_sim.metrics.missed_checks`)."""
+    return {name: {"runs": [r for r, _ in misses], "first": misses[0][1]}
+            for name, misses in missed_checks(verdicts).items()}
 
 
 def write_csv(table: dict, path: Path) -> Path:

@@ -29,7 +29,7 @@ import numpy as np
 from auv_formation.config import Section, load_yaml
 from auv_formation.errors import ConfigError
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, parse_sets, out_help, run_folder, run_main, write_json
-from auv_sim.metrics import Spec, check_spec, checks_of
+from auv_sim.metrics import Spec, checks_of, missed_checks
 from auv_sim.scenario import REPO, Scenario, _merge, load_scenario
 
 SUITE_CONFIG = REPO / "config" / "suite.yaml"
@@ -92,10 +92,8 @@ def fly_row(suite: Suite, row: str, seeds: tuple[int, ...], overrides: dict) -> 
     t0 = time.perf_counter()
     m = Simulation(sc, runs=len(seeds), seeds=list(seeds)).run()
     wall = time.perf_counter() - t0
-    runs = []
-    for r, seed in enumerate(seeds):
-        values = m.run(r)
-        runs.append({"seed": seed, "metrics": values, "spec": check_spec(values, sc.spec)})
+    runs = [{"seed": seed, "metrics": m.run(r), "spec": verdict}
+            for r, (seed, verdict) in enumerate(zip(seeds, m.verdicts(sc.spec)))]
     worst = {
         "max_abs_edge_error_after_settle_m": _worst(m.max_abs_edge_error_after_settle_m, max),
         "min_pair_distance_m": _worst(m.min_pair_distance_m, min),
@@ -122,15 +120,8 @@ def _worst(values: np.ndarray, pick) -> float:
 
 def _missed(runs: list[dict]) -> dict:
     """Per failed (or not evaluated) check: the seeds and how the worst of them missed."""
-    out: dict = {}
-    for r in runs:
-        for name, ok in r["spec"]["checks"].items():
-            if ok is True:
-                continue
-            entry = out.setdefault(name, {"seeds": [], "how": []})
-            entry["seeds"].append(r["seed"])
-            entry["how"].append(r["spec"]["missed"].get(name, "not evaluated"))
-    return out
+    return {name: {"seeds": [runs[r]["seed"] for r, _ in misses], "how": [how for _, how in misses]}
+            for name, misses in missed_checks([r["spec"] for r in runs]).items()}
 
 
 def table(results: list[dict]) -> str:

@@ -124,7 +124,6 @@ class FormationControllerNode(Node):
         """Messages rejected so far (all reasons; per reason in ``conditioner.rejected``)."""
         return sum(self.conditioner.rejected.values())
 
-    # -- parameters --------------------------------------------------------
     def drop_backlog(self) -> int:
         """Discard every message its DDS readers queued while nothing spun the node (a warm spare's
         dormant node: up to a sensor queue's depth of each topic, seconds old), so a node taken over
@@ -136,6 +135,7 @@ class FormationControllerNode(Node):
                     dropped += 1
         return dropped
 
+    # -- parameters --------------------------------------------------------
     def _declare(self) -> None:
         dyn = ParameterDescriptor(dynamic_typing=True)
         for name, default in controller_parameter_defaults().items():
