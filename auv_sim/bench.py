@@ -38,7 +38,7 @@ import numpy as np
 
 from auv_sim.cli import EXIT_OK, json_line, run_main, write_json
 from auv_sim.engine import Simulation
-from auv_sim.model import dynamics_accel, rk4_step
+from auv_sim.model import rk4_step
 from auv_sim.scenario import Scenario, load_scenario
 
 TARGETS = {"study_rtf_5": 1000.0, "study_rtf_100": 100.0, "batch_vehicle_s_per_s": 100_000.0,
@@ -109,14 +109,14 @@ def reference_loop(n: int = 5, steps: int = 500) -> dict:
     t0 = time.perf_counter()
     for _ in range(steps):
         for i in range(n):
-            xs[i] = rk4_step(dynamics_accel, 0.0, xs[i], h, u[i], plants[i], (w, w, w))
+            xs[i] = rk4_step(0.0, xs[i], h, u[i], plants[i], (w, w, w))
     wall = time.perf_counter() - t0
     t1 = time.perf_counter()
     x = sim.x.copy()
     ww = np.zeros((2, n))
     uu = sim.fleet.plant.input_acceleration(np.zeros((4, n)))
     for _ in range(steps):
-        x = rk4_step(dynamics_accel, 0.0, x, h, uu, sim.fleet.plant, (ww, ww, ww))
+        x = rk4_step(0.0, x, h, uu, sim.fleet.plant, (ww, ww, ww))
     wall_vec = time.perf_counter() - t1
     return {"vehicles": n, "vehicle_steps_per_s": n * steps / wall, "vectorised_vehicle_steps_per_s": n * steps / wall_vec,
             "rtf_plant_only": steps * h / wall}

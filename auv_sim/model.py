@@ -26,10 +26,9 @@ the restoring force (W - B = -1.1881 N: the vehicle is slightly buoyant and
 rises when its thrusters are off). The velocity over ground that a DVL
 measures is ``nu = nu_r + R(psi)^T V_c`` (:func:`ground_velocity`).
 
-Implementation note: on this project's small arrays NumPy's per-call cost
-dominates, so the code keeps every operand a contiguous array of the
-fleet's shape and counts its calls; one RK4 step of a whole fleet (or of a
-batch of fleets) is about 130 NumPy calls.
+Implementation: the derivative and its RK4 step are compiled kernels
+(:mod:`auv_sim.kernels`) looping over the fleet's columns; the functions here
+keep the ``f(t, x, u, params)`` contract and the fleet's array shapes.
 """
 
 from __future__ import annotations
@@ -37,11 +36,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
 
 from auv_formation.errors import ConfigError
+from auv_sim import kernels
 
 #: Indices into the state vector.
 X, Y, Z, PSI, U, V, W, R = range(8)
@@ -121,7 +119,8 @@ class PlantArrays:
     per unit inertia.
     """
 
-    __slots__ = ("shape", "minv", "d_lin", "d_quad", "restoring", "k_cross", "k_munk", "stiff_a", "stiff_b", "_speeds")
+    __slots__ = ("shape", "minv", "d_lin", "d_quad", "restoring", "k_cross", "k_munk", "coef", "stiff_a", "stiff_b",
+                 "_speeds")
 
     def __init__(self, p: LBV150Params, shape: tuple[int, ...]) -> None:
         self.shape = tuple(shape)
@@ -144,16 +143,19 @@ class PlantArrays:
         # Coriolis per unit inertia, as factors of [v_r r, u_r r]: surge +m_y/m_x, sway -m_x/m_y.
         self.k_cross = np.stack([my / mx, -mx / my])
         self.k_munk = (my - mx) / iz
+        self.coef = np.ascontiguousarray(np.concatenate([self.d_quad, self.d_lin, self.k_cross, self.k_munk[None]])
+                                         .reshape(kernels.COEF_ROWS, -1))
+        """The damping and Coriolis coefficients as one (11, cols) table, the kernels' operand."""
 
     def stiff_speeds(self, dt: float) -> np.ndarray:
-        """Per axis (4, 1, ...), the |nu_r| above which one RK4 step of ``dt`` may exceed
+        """Per axis (4,), the |nu_r| above which one RK4 step of ``dt`` may exceed
         :data:`MAX_STEP_STIFFNESS` (inf when no speed can), cached per step size."""
         cached = self._speeds.get(dt)
         if cached is None:
             with np.errstate(divide="ignore"):
                 v = (MAX_STEP_STIFFNESS / dt - self.stiff_a) / self.stiff_b
             v = np.where(self.stiff_b > 0, np.fmax(v, 0.0), np.inf)
-            cached = self._speeds[dt] = v.reshape((4,) + (1,) * len(self.shape))
+            cached = self._speeds[dt] = np.ascontiguousarray(v, dtype=float)
         return cached
 
     def input_acceleration(self, tau: np.ndarray) -> np.ndarray:
@@ -185,50 +187,27 @@ def dynamics(t: float, x: np.ndarray, tau: np.ndarray, plant: PlantArrays, water
 
 def dynamics_accel(t: float, x: np.ndarray, a_tau: np.ndarray, plant: PlantArrays, water: np.ndarray) -> np.ndarray:
     """:func:`dynamics` with the input given as ``a_tau = (tau - g) M^-1`` (computed once per held command)."""
-    c = np.cos(x[PSI])
-    s = np.sin(x[PSI])
-    nu = x[U:]
-    ur, vr, r = nu[0], nu[1], nu[3]
-    out = np.empty_like(x)
-    p = np.multiply(c, ur, out=out[X])   # eta_dot = J(psi) nu_r + V_c
-    p -= s * vr
-    p = np.multiply(s, ur, out=out[Y])
-    p += c * vr
-    out[X:Z] += water
-    out[Z:U] = x[W:]                     # z_dot = w_r (no vertical current), psi_dot = r
-    acc = np.abs(nu)                     # a_tau - M^-1 (D(nu_r) nu_r + C(nu_r) nu_r)
-    acc *= plant.d_quad
-    acc += plant.d_lin
-    acc *= nu
-    acc = np.subtract(a_tau, acc, out=out[U:])
-    q = nu[1::-1] * r                    # [v_r r, u_r r]
-    q *= plant.k_cross
-    acc[0:2] += q
-    q = plant.k_munk * ur
-    q *= vr
-    acc[3] -= q
+    batch = x.shape[1:]
+    out = np.empty(x.shape)
+    kernels.derivative(kernels.operand(x, x.shape), kernels.operand(a_tau, (INPUT_DIM,) + batch), plant.coef,
+                       kernels.operand(water, (2,) + batch), out.reshape(STATE_DIM, -1))
     return out
 
 
-def rk4_step(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, u: np.ndarray,
-             plant: PlantArrays, water: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-    """One classical fixed-step Runge-Kutta 4 step of ``f(t, x, u, plant, water)`` with ``u`` held (zero-order hold).
+def rk4_step(t: float, x: np.ndarray, dt: float, a_tau: np.ndarray, plant: PlantArrays,
+             water: tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray) -> np.ndarray:
+    """One classical fixed-step Runge-Kutta 4 step of :func:`dynamics_accel` over ``dt`` [s], with the
+    input acceleration ``a_tau = plant.input_acceleration(tau)`` held (zero-order hold).
 
-    ``water`` holds the current at t, t + dt/2 and t + dt. Use ``f = dynamics``
-    with forces, or ``f = dynamics_accel`` with ``plant.input_acceleration(tau)``.
+    ``water`` holds the current at t, t + dt/2 and t + dt: three (2, *batch, n) arrays, or one
+    (3, 2, *batch, n) (a slice of the plant's table, no copy). ``t`` is kept for the ``f(t, x, u)``
+    convention (the model is autonomous given the water).
     """
-    h2 = 0.5 * dt
-    k1 = f(t, x, u, plant, water[0])
-    k2 = f(t + h2, x + h2 * k1, u, plant, water[1])
-    k3 = f(t + h2, x + h2 * k2, u, plant, water[1])
-    k2 += k3
-    k2 += k2                                  # 2 (k2 + k3)
-    k4 = f(t + dt, x + dt * k3, u, plant, water[2])
-    k1 += k4
-    k1 += k2
-    k1 *= dt / 6.0
-    k1 += x
-    return k1
+    batch = x.shape[1:]
+    if not isinstance(water, np.ndarray):
+        water = np.stack([np.broadcast_to(np.asarray(w, dtype=float), (2,) + batch) for w in water])
+    return kernels.rk4(kernels.operand(x, x.shape), float(dt), kernels.operand(a_tau, (INPUT_DIM,) + batch), plant.coef,
+                       kernels.operand(water, (3, 2) + batch, lead=2)).reshape(x.shape)
 
 
 #: Largest step times damping rate ``h * lambda`` that :func:`integrate` lets one RK4 step take: a
@@ -251,8 +230,8 @@ def stiffness(x: np.ndarray, plant: PlantArrays) -> float:
     return float(speed.max())
 
 
-def integrate(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, u: np.ndarray,
-              plant: PlantArrays, water: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+def integrate(t: float, x: np.ndarray, dt: float, u: np.ndarray, plant: PlantArrays,
+              water: tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray) -> np.ndarray:
     """:func:`rk4_step` over ``dt``, split into as many equal RK4 steps as the state's stiffness needs.
 
     One step when ``dt * stiffness <= MAX_STEP_STIFFNESS`` (the usual case, same result as
@@ -260,13 +239,12 @@ def integrate(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, 
     A fast-spinning vehicle therefore never makes the integration blow up.
     """
     # Fast path: every speed below the per-axis speed at which one step would be too stiff.
-    thr = plant.stiff_speeds(dt)
-    if not np.count_nonzero(np.abs(x[U:]) > thr):     # (count_nonzero: a third of ndarray.any's cost)
-        return rk4_step(f, t, x, dt, u, plant, water)
+    if not kernels.any_faster(kernels.operand(x, x.shape), plant.stiff_speeds(dt)):
+        return rk4_step(t, x, dt, u, plant, water)
     lam = stiffness(x, plant)
     m = int(math.ceil(dt * lam / MAX_STEP_STIFFNESS)) if math.isfinite(lam) else 1
     if m <= 1:
-        return rk4_step(f, t, x, dt, u, plant, water)
+        return rk4_step(t, x, dt, u, plant, water)
     h = dt / m
     w0, w1, w2 = water
 
@@ -277,17 +255,14 @@ def integrate(f: Callable[..., np.ndarray], t: float, x: np.ndarray, dt: float, 
 
     for j in range(m):
         a = j / m
-        x = rk4_step(f, t + j * h, x, h, u, plant, (at(a), at(a + 0.5 / m), at(a + 1.0 / m)))
+        x = rk4_step(t + j * h, x, h, u, plant, (at(a), at(a + 0.5 / m), at(a + 1.0 / m)))
     return x
 
 
 def ground_velocity(x: np.ndarray, water: np.ndarray) -> np.ndarray:
     """Body velocity over ground nu = nu_r + R(psi)^T V_c, shape (4, ...) [m/s, rad/s, FRD] (what a DVL sees)."""
-    c = np.cos(x[PSI])
-    s = np.sin(x[PSI])
-    nu = x[U:].copy()
-    nu[0] += c * water[0] + s * water[1]
-    nu[1] += c * water[1] - s * water[0]
+    nu = np.empty((4,) + x.shape[1:])
+    kernels.ground_velocity(kernels.operand(x, x.shape), kernels.operand(water, (2,) + x.shape[1:]), nu.reshape(4, -1))
     return nu
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from auv_formation.control import Measurements
 from auv_sim.current import OceanCurrent
-from auv_sim.model import U, LBV150Params, PlantArrays, dynamics_accel, integrate, relative_velocity
+from auv_sim.model import LBV150Params, PlantArrays, integrate, relative_velocity
 from auv_sim.scenario import Scenario
 from auv_sim.sensors import Delivery, SensorModel, SensorSuite, specific_force
 
@@ -121,7 +121,7 @@ class FleetPlant:
 
     def specific_force(self) -> np.ndarray:
         """What the accelerometers read now (3, *B, n) [m/s^2, FRD]: the dynamics under the held input."""
-        return specific_force(self.x, dynamics_accel(self.t, self.x, self.u, self.plant, self.water())[U:])
+        return specific_force(self.x, self.u, self.plant, self.water())
 
     def sample(self, force: np.ndarray | None = None) -> tuple[dict[str, Delivery], np.ndarray]:
         """Realistic sensors (the scenario's ``sensors:``) now: each stream's deliveries, and the true
@@ -196,5 +196,5 @@ class FleetPlant:
                 if new is not None:
                     u = new
             i = i0 + 2 * j
-            self.x = integrate(dynamics_accel, t + j * h, self.x, h, u, self.plant, (table[i], table[i + 1], table[i + 2]))
+            self.x = integrate(t + j * h, self.x, h, u, self.plant, table[i:i + 3])
         self.k += 1

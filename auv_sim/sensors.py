@@ -17,12 +17,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 
 from auv_formation import streams
 from auv_formation.control import Measurements
 from auv_formation.errors import ConfigError
 from auv_formation.estimation import GRAVITY
+from auv_sim import kernels
 from auv_sim.model import PSI, ground_velocity
 
 
@@ -44,19 +47,14 @@ class SensorModel:
         self.other = np.asarray(other, dtype=np.intp)
         self.sensing_range = float(sensing_range)
         self._others: np.ndarray | None = None
-        # dp = p @ D gives p_other - p_owner for every half-edge in one call.
+        # Every pair of a fleet, the half-edges first (owner, other): the kernel's distances of the pairs that
+        # are not edges give the closest pair (for collision avoidance) almost free with each measurement.
         H = len(self.owner)
-        self.D = np.zeros((n, H))
-        self.D[self.other, np.arange(H)] += 1.0
-        self.D[self.owner, np.arange(H)] -= 1.0
-        # Extra columns for the pairs that are not edges: one product gives every pair's separation, so
-        # the closest pair (for collision avoidance) comes almost free with each measurement.
         edges = {(min(a, b), max(a, b)) for a, b in zip(self.owner.tolist(), self.other.tolist())}
         rest = [(i, j) for i in range(n) for j in range(i + 1, n) if (i, j) not in edges]
-        extra = np.zeros((n, len(rest)))
-        for k, (i, j) in enumerate(rest):
-            extra[i, k], extra[j, k] = 1.0, -1.0
-        self.D_all = np.hstack([self.D, extra])
+        self._first = np.ascontiguousarray(np.concatenate([self.owner, np.array([j for _, j in rest], dtype=np.intp)]))
+        self._second = np.ascontiguousarray(np.concatenate([self.other, np.array([i for i, _ in rest], dtype=np.intp)]))
+        self.n = n
         self.H = H
         self.pair_distances: np.ndarray | None = None
         """Separation of every pair at the last :meth:`measure` (*batch, pairs) [m]: the half-edges first."""
@@ -96,31 +94,18 @@ class SensorModel:
 
         Neighbours at or beyond the sensing range are not seen (``rel_ok`` False, rows zero).
         """
-        # R(psi)^T v as a complex product: conj(exp(i psi)) (v_x + i v_y).
-        back = np.exp(-1j * x[PSI])
-        nu = x[4:].copy()                  # DVL: velocity over ground nu = nu_r + R^T V_c
-        cur = water[1] * 1j
-        cur += water[0]
-        cur *= back
-        nu[0] += cur.real
-        nu[1] += cur.imag
-        p = x[0:3]
-        dp_all = p @ self.D_all
-        d_all = np.hypot(np.hypot(dp_all[0], dp_all[1]), dp_all[2])
+        batch = x.shape[1:-1]
+        d_all = np.empty(batch + (self._first.size,))
+        nu = np.empty((4,) + x.shape[1:])
+        rel = np.empty(batch + (self.H, 3))
+        ok = np.empty(batch + (self.H,), dtype=bool)
+        R = math.prod(batch)
+        kernels.sense(kernels.operand(x, x.shape), kernels.operand(water, (2,) + x.shape[1:]), self._first, self._second, self.n,
+                      self.sensing_range, d_all.reshape(R, -1), nu.reshape(4, -1), rel.reshape(R, self.H, 3),
+                      ok.reshape(R, self.H))
         self.pair_distances = d_all
-        H = self.H
-        dp = dp_all[..., :H]
-        h = dp[1] * 1j
-        h += dp[0]
-        h *= back[..., self.owner]
-        rel = np.empty(dp.shape[1:] + (3,))
-        rel[..., 0] = h.real
-        rel[..., 1] = h.imag
-        rel[..., 2] = dp[2]
-        dist = d_all[..., :H]
-        ok = dist < self.sensing_range
-        if np.count_nonzero(ok) < ok.size:
-            rel[~ok] = 0.0
+        dist = d_all[..., :self.H]
+        p = x[0:3]
         m = Measurements(rel=rel, nu=_last(nu), depth=x[2], heading=x[3], position=_last(p), rel_ok=ok)
         return m, dist
 
@@ -396,7 +381,11 @@ class SensorSuite:
                 f = _last(fv)
                 if sp.accel_noise:
                     f = f + rng.normal("imu.accel", sp.accel_noise, f.shape)
-                out[name] = Delivery(mask, np.concatenate([np.stack([psi, r], axis=-1), f], axis=-1), s)
+                imu = np.empty(n_shape + (5,))
+                imu[..., 0] = psi
+                imu[..., 1] = r
+                imu[..., 2:] = f
+                out[name] = Delivery(mask, imu, s)
             elif name == "depth":
                 d = xv[2] + (rng.normal("depth", st.noise, xv[2].shape) if st.noise else 0.0)
                 out[name] = Delivery(mask, d + (self._bias[name][..., 0] if st.bias else 0.0), s)
@@ -408,12 +397,16 @@ class SensorSuite:
         return out, dist
 
 
-def specific_force(x: np.ndarray, nu_r_dot: np.ndarray) -> np.ndarray:
-    """What a level accelerometer reads, (3, ...) [m/s^2, FRD]: the body-axes acceleration over ground
-    minus gravity. ``nu_r_dot`` (4, ...) is the model's acceleration relative to the water; the current's
-    own change (minutes) is neglected, so over ground ``a = nu_r_dot + omega x nu_r``."""
-    u, v, r = x[4], x[5], x[7]
-    return np.stack([nu_r_dot[0] - r * v, nu_r_dot[1] + r * u, nu_r_dot[2] - GRAVITY])
+def specific_force(x: np.ndarray, a_tau: np.ndarray, plant, water: np.ndarray) -> np.ndarray:
+    """What a level accelerometer reads, (3, ...) [m/s^2, FRD], in state ``x`` under the held input
+    acceleration ``a_tau`` (:meth:`~auv_sim.model.PlantArrays.input_acceleration`) of ``plant`` in current
+    ``water``: the body-axes acceleration over ground minus gravity. The current's own change (minutes) is neglected, so over ground
+    ``a = nu_r_dot + omega x nu_r`` with ``nu_r_dot`` the model's acceleration relative to the water."""
+    batch = x.shape[1:]
+    out = np.empty((3,) + batch)
+    kernels.specific_force(kernels.operand(x, x.shape), kernels.operand(a_tau, (4,) + batch), plant.coef,
+                           kernels.operand(water, (2,) + batch), GRAVITY, out.reshape(3, -1))
+    return out
 
 
 def feed(conditioner, deliveries: dict[str, Delivery], now: float) -> None:

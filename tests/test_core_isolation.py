@@ -39,3 +39,16 @@ def test_no_module_outside_a_ros_subpackage_imports_rclpy():
             "print(bad)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "{}", r.stdout
+
+
+def test_the_controller_side_never_loads_the_simulators_compiler():
+    """numba (LLVM, ~65 MB a process) serves the simulator's kernels only: a vehicle's controller node and
+    everything in auv_formation run without it."""
+    names = [mod.name for mod in pkgutil.walk_packages(auv_formation.__path__, "auv_formation.")]
+    assert "auv_formation.ros.controller" in names
+    code = ("import importlib, sys\n"
+            f"for name in {names!r}:\n"
+            "    importlib.import_module(name)\n"
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'llvmlite', 'auv_sim'}))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "[]", r.stdout

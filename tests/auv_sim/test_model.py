@@ -15,7 +15,7 @@ def simulate(x0, tau, T, dt=0.04, water=(0.0, 0.0)):
     w = np.array(water, dtype=float)[:, None] * np.ones(n)
     x = x0.copy()
     for _ in range(int(round(T / dt))):
-        x = rk4_step(dynamics, 0.0, x, dt, tau, plant, (w, w, w))
+        x = rk4_step(0.0, x, dt, plant.input_acceleration(tau), plant, (w, w, w))
     return x
 
 

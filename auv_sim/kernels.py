@@ -1,0 +1,183 @@
+"""Compiled kernels of the simulator's inner loop: the LBV150's derivative, its RK4 step, and the
+sensor model's geometry (numba, machine code).
+
+Why compiled: on a fleet of a few vehicles the physics and sensor geometry are a few hundred NumPy
+calls per control step of about a microsecond each (one RK4 step of five vehicles: 42 us, almost all
+call overhead); a loop over the fleet's columns in machine code does the same arithmetic in 2 us.
+Only the simulator side uses these: the controller (:mod:`auv_formation`) runs on a vehicle's own
+computer and stays plain NumPy.
+
+Every kernel works on 2-D arrays ``(rows, cols)``: a component per row (the state's layout, see
+:mod:`auv_sim.model`) and one column per vehicle of every batch member (``cols = prod(*B) n``), each
+C-contiguous float64; :func:`operand` makes one of a fleet-shaped array (a view when it can).
+The operations are IEEE double arithmetic in the order written (no fast-math, no fused multiply-add),
+so a kernel's result does not depend on how many vehicles share a call.
+
+The signatures are given, so each kernel is compiled once when this module is first imported and read
+back from numba's cache (``__pycache__``) afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+_F1 = numba.float64[::1]
+_F2 = numba.float64[:, ::1]
+_F3 = numba.float64[:, :, ::1]
+_I1 = numba.intp[::1]
+_B2 = numba.boolean[:, ::1]
+
+
+def operand(a: np.ndarray, shape: tuple[int, ...], lead: int = 1) -> np.ndarray:
+    """``a`` broadcast to ``shape`` as a kernel's operand: C-contiguous, writeable float64 with the axes
+    after the first ``lead`` flattened into columns. A view when ``a`` already is one, else a copy."""
+    if not (isinstance(a, np.ndarray) and a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous
+            and a.flags.writeable):
+        a = np.array(np.broadcast_to(np.asarray(a, dtype=float), shape), dtype=float, order="C")
+    return a.reshape(shape[:lead] + (-1,))
+
+
+@intrinsic
+def fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (LLVM's ``llvm.fma.f64``)."""
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        return builder.call(cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]), "llvm.fma.f64"),
+                            args)
+    return numba.float64(numba.float64, numba.float64, numba.float64), codegen
+
+COEF_ROWS = 11
+"""Rows of the plant's coefficient table (:attr:`auv_sim.model.PlantArrays.coef`): M^-1 D_quad (4),
+M^-1 D_lin (4), the Coriolis factors of [v_r r, u_r r] (2), the Munk moment factor (1)."""
+
+
+@numba.njit(numba.void(_F2, _F2, _F2, _F2, _F2), cache=True, nogil=True)
+def derivative(x, a_tau, coef, water, out):
+    """``out = x_dot`` of the LBV150 (:func:`auv_sim.model.dynamics_accel`) for state ``x`` (8, cols),
+    input acceleration ``a_tau = (tau - g) M^-1`` (4, cols), coefficients ``coef`` (11, cols) and
+    horizontal current ``water`` (2, cols) [m/s, NED]."""
+    for i in range(x.shape[1]):
+        c = math.cos(x[3, i])
+        s = math.sin(x[3, i])
+        ur = x[4, i]
+        vr = x[5, i]
+        r = x[7, i]
+        out[0, i] = (c * ur - s * vr) + water[0, i]          # eta_dot = J(psi) nu_r + V_c
+        out[1, i] = (s * ur + c * vr) + water[1, i]
+        out[2, i] = x[6, i]                                  # z_dot = w_r (no vertical current)
+        out[3, i] = r                                        # psi_dot = r
+        for j in range(4):                                   # a_tau - M^-1 D(nu_r) nu_r
+            nu = x[4 + j, i]
+            out[4 + j, i] = a_tau[j, i] - (abs(nu) * coef[j, i] + coef[4 + j, i]) * nu
+        out[4, i] += vr * r * coef[8, i]                     # - M^-1 C(nu_r) nu_r
+        out[5, i] += ur * r * coef[9, i]
+        out[7, i] -= coef[10, i] * ur * vr
+
+
+@numba.njit(_F2(_F2, numba.float64, _F2, _F2, _F3), cache=True, nogil=True)
+def rk4(x, dt, a_tau, coef, water):
+    """One classical RK4 step of :func:`derivative` over ``dt`` [s] with ``a_tau`` held (zero-order
+    hold); ``water`` (3, 2, cols) is the current at t, t + dt/2 and t + dt. Returns the new state."""
+    k1 = np.empty_like(x)
+    k2 = np.empty_like(x)
+    k3 = np.empty_like(x)
+    k4 = np.empty_like(x)
+    h2 = 0.5 * dt
+    derivative(x, a_tau, coef, water[0], k1)
+    derivative(x + h2 * k1, a_tau, coef, water[1], k2)
+    derivative(x + h2 * k2, a_tau, coef, water[1], k3)
+    derivative(x + dt * k3, a_tau, coef, water[2], k4)
+    out = np.empty_like(x)
+    w = dt / 6.0
+    for a in range(x.shape[0]):
+        for i in range(x.shape[1]):
+            k23 = k2[a, i] + k3[a, i]
+            out[a, i] = ((k1[a, i] + k4[a, i]) + (k23 + k23)) * w + x[a, i]
+    return out
+
+
+@numba.njit(numba.void(_F2, _F2, _I1, _I1, numba.intp, numba.float64, _F2, _F2, _F3, _B2), cache=True, nogil=True)
+def sense(x, water, first, second, n, sensing_range, d_all, nu, rel, ok):
+    """The geometry every sensor reads, for ``R = cols / n`` fleets of ``n`` vehicles.
+
+    Pair k of a fleet separates ``second[k]`` from ``first[k]`` (its first ``H = rel.shape[1]`` pairs are
+    the sensing graph's half-edges, owner first). Writes ``d_all`` (R, pairs) every pair's distance [m];
+    ``nu`` (4, cols) the velocity over ground ``nu_r + R(psi)^T V_c``; ``rel`` (R, H, 3) each half-edge's
+    ``p_other - p_owner`` in the owner's body frame, zero where ``ok`` (R, H) is False (at or beyond
+    ``sensing_range``).
+
+    Each rotation by R(psi)^T rounds once per component (a fused multiply-add: the same numbers as
+    NumPy's complex product ``conj(exp(i psi)) (a + i b)`` on hardware with FMA).
+    """
+    H = rel.shape[1]
+    for i in range(x.shape[1]):
+        c = math.cos(x[3, i])
+        s = math.sin(x[3, i])
+        for j in range(4):
+            nu[j, i] = x[4 + j, i]
+        nu[0, i] += fma(water[0, i], c, water[1, i] * s)
+        nu[1, i] += fma(water[0, i], -s, water[1, i] * c)
+    for r in range(d_all.shape[0]):
+        base = r * n
+        for k in range(first.size):
+            a = base + first[k]
+            b = base + second[k]
+            dx = x[0, b] - x[0, a]
+            dy = x[1, b] - x[1, a]
+            dz = x[2, b] - x[2, a]
+            d = math.hypot(math.hypot(dx, dy), dz)
+            d_all[r, k] = d
+            if k < H:
+                seen = d < sensing_range
+                ok[r, k] = seen
+                if seen:
+                    c = math.cos(x[3, a])
+                    s = math.sin(x[3, a])
+                    rel[r, k, 0] = fma(dx, c, dy * s)
+                    rel[r, k, 1] = fma(dx, -s, dy * c)
+                    rel[r, k, 2] = dz
+                else:
+                    rel[r, k, 0] = 0.0
+                    rel[r, k, 1] = 0.0
+                    rel[r, k, 2] = 0.0
+
+
+@numba.njit(numba.void(_F2, _F2, _F2), cache=True, nogil=True)
+def ground_velocity(x, water, out):
+    """``out`` (4, cols) = the velocity over ground ``nu_r + R(psi)^T V_c`` (:func:`auv_sim.model.ground_velocity`)
+    of state ``x`` (8, cols) in current ``water`` (2, cols) [m/s, rad/s, FRD]."""
+    for i in range(x.shape[1]):
+        c = math.cos(x[3, i])
+        s = math.sin(x[3, i])
+        out[0, i] = x[4, i] + (c * water[0, i] + s * water[1, i])
+        out[1, i] = x[5, i] + (c * water[1, i] - s * water[0, i])
+        out[2, i] = x[6, i]
+        out[3, i] = x[7, i]
+
+
+@numba.njit(numba.void(_F2, _F2, _F2, _F2, numba.float64, _F2), cache=True, nogil=True)
+def specific_force(x, a_tau, coef, water, gravity, out):
+    """``out`` (3, cols) = what a level accelerometer reads [m/s^2, FRD] (:func:`auv_sim.sensors.specific_force`):
+    the body-axes acceleration over ground under the held input, minus ``gravity`` on the down axis."""
+    x_dot = np.empty_like(x)
+    derivative(x, a_tau, coef, water, x_dot)
+    for i in range(x.shape[1]):
+        out[0, i] = x_dot[4, i] - x[7, i] * x[5, i]
+        out[1, i] = x_dot[5, i] + x[7, i] * x[4, i]
+        out[2, i] = x_dot[6, i] - gravity
+
+
+@numba.njit(numba.boolean(_F2, _F1), cache=True, nogil=True)
+def any_faster(x, speeds):
+    """Whether any |nu_r| of state ``x`` (8, cols) exceeds its axis's ``speeds`` (4,) (NaN does not)."""
+    for j in range(4):
+        for i in range(x.shape[1]):
+            if abs(x[4 + j, i]) > speeds[j]:
+                return True
+    return False
