@@ -47,6 +47,7 @@ axes, then vehicles (n) or half-edges (H).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -142,6 +143,12 @@ class MeasurementConditioner:
         self.acc_t = np.full((ACCEL_HISTORY,) + B + (n,), -np.inf)
         self.acc_w = np.zeros((ACCEL_HISTORY,) + B + (n, 3))   # [m/s^2, compass axes], gravity removed
         self._have_acc = False
+        # Both are read only to propagate a late DVL sample: the samples wait here in body axes, with the
+        # heading that rotates them, until then (a DVL of every step never needs them).
+        self._accel_pending: deque[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=ACCEL_HISTORY)
+        """Accelerometer samples (usable rows, specific force, heading, stamp) not yet in the history."""
+        self._dvl_pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        """DVL samples (accepted rows, body velocity, heading at the stamp) not yet in ``v_dvl``."""
         self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         """Relative positions (accepted mask, body-frame value, stamp) not yet tracked by the filter."""
         self._fresh_compass: np.ndarray | None = None
@@ -247,9 +254,10 @@ class MeasurementConditioner:
             self.nu[..., :3] = np.where(ok[..., None], velocity, self.nu[..., :3])
             self.t_dvl = np.where(ok, stamp, self.t_dvl)
             if self.spec.dvl_imu:
+                if ok.all():
+                    self._dvl_pending.clear()               # every row's velocity is this one's
                 psi = self._heading_at(stamp, per_half_edge=False)                # heading at the DVL stamp
-                v = rotate(np.ascontiguousarray(velocity), phasor(psi))
-                self.v_dvl = np.where(ok[..., None], v, self.v_dvl)
+                self._dvl_pending.append((ok, velocity.copy(), psi))
 
     def submit_imu(self, mask, heading, yaw_rate, stamp, now: float, force=None) -> None:
         """Heading psi (..., n) [rad] and yaw rate (..., n) [rad/s] at ``stamp`` [s], and optionally the
@@ -273,18 +281,29 @@ class MeasurementConditioner:
                 self.rejected["implausible"] += _count(good & ~plausible)
                 good &= plausible
                 if np.count_nonzero(good):
-                    a = f.copy()
-                    a[..., 2] += GRAVITY
-                    a = rotate(np.ascontiguousarray(a), phasor(both[..., 0]))
-                    self.acc_t[:-1] = self.acc_t[1:]             # drop the oldest sample (in place)
-                    self.acc_w[:-1] = self.acc_w[1:]
-                    self.acc_t[-1] = np.where(good, stamp, -np.inf)
-                    self.acc_w[-1] = np.where(good[..., None], a, 0.0)
+                    self._accel_pending.append((good, f.copy(), both[..., 0], stamp))
                     self._have_acc = True
+
+    def _settle(self) -> None:
+        """The pending DVL velocities into ``v_dvl`` and accelerometer samples into the history, in the
+        order they came, each rotated into compass axes with its own heading."""
+        for ok, velocity, psi in self._dvl_pending:
+            v = rotate(np.ascontiguousarray(velocity), phasor(psi))
+            self.v_dvl = np.where(ok[..., None], v, self.v_dvl)
+        self._dvl_pending.clear()
+        for good, a, heading, stamp in self._accel_pending:
+            a[..., 2] += GRAVITY
+            a = rotate(np.ascontiguousarray(a), phasor(heading))
+            self.acc_t[:-1] = self.acc_t[1:]             # drop the oldest sample (in place)
+            self.acc_w[:-1] = self.acc_w[1:]
+            self.acc_t[-1] = np.where(good, stamp, -np.inf)
+            self.acc_w[-1] = np.where(good[..., None], a, 0.0)
+        self._accel_pending.clear()
 
     def _propagated_velocity(self, t: float, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The DVL velocity advanced from its stamp to ``t`` with the accelerometer, in body axes
         (..., n, 3), and where that was possible (..., n)."""
+        self._settle()
         ts = self.acc_t                                        # (K, ..., n), increasing along K where valid
         valid = np.isfinite(ts)
         later = np.where(valid, ts, np.inf)

@@ -181,3 +181,19 @@ def any_faster(x, speeds):
             if abs(x[4 + j, i]) > speeds[j]:
                 return True
     return False
+
+
+@numba.njit(numba.boolean(_F2, numba.intp, numba.float64), cache=True, nogil=True)
+def any_pair_within(x, n, radius):
+    """Whether two vehicles of one fleet of ``n`` (columns ``r n ... r n + n - 1`` of ``x`` (8, cols)) are
+    closer than ``radius`` [m]."""
+    limit = radius * radius
+    for base in range(0, x.shape[1], n):
+        for i in range(base, base + n):
+            for j in range(i + 1, base + n):
+                dx = x[0, j] - x[0, i]
+                dy = x[1, j] - x[1, i]
+                dz = x[2, j] - x[2, i]
+                if dx * dx + dy * dy + dz * dz < limit:
+                    return True
+    return False

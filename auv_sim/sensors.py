@@ -70,14 +70,8 @@ class SensorModel:
         n = x.shape[-1]
         if self._others is None or self._others.shape[0] != n:
             self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp).reshape(n, n - 1)
-            pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-            self._Dp = np.zeros((n, len(pairs)))
-            for k, (i, j) in enumerate(pairs):
-                self._Dp[i, k], self._Dp[j, k] = 1.0, -1.0
-        if needed_within is not None:
-            dp = x[0:3] @ self._Dp
-            if np.einsum("i...,i...->...", dp, dp).min() >= needed_within * needed_within:
-                return None, None
+        if needed_within is not None and not kernels.any_pair_within(kernels.operand(x, x.shape), n, needed_within):
+            return None, None
         p = _last(x[0:3])                                               # (*B, n, 3)
         dp = p[..., self._others, :] - p[..., :, None, :]               # (*B, n, n-1, 3)
         c = np.cos(x[PSI])[..., None]
@@ -245,6 +239,8 @@ class SensorSuite:
         self._hist = np.zeros((H2,) + self.B + (n, 8 + 2 + 3))    # (slot, *B, n, x | water | force)
         self._head = -1
         self._filled = 0
+        self._ideal_streams = {stream.section: getattr(spec, stream.section).latency_s == 0
+                               and getattr(spec, stream.section).rate_hz is None for stream in streams.CONDITIONED}
         self._needs_history = not all(self._ideal(stream.section) for stream in streams.CONDITIONED)
         for stream in streams.CONDITIONED:
             st = getattr(spec, stream.section)
@@ -331,8 +327,8 @@ class SensorSuite:
         return mask, np.maximum(s, 0.0)
 
     def _ideal(self, name: str) -> bool:
-        st = getattr(self.spec, name)
-        return st.latency_s == 0 and st.rate_hz is None
+        """Whether stream ``name`` delivers the state of this very step (no latency, every step)."""
+        return self._ideal_streams[name]
 
     def sample(self, t: float, x: np.ndarray, water: np.ndarray, force: np.ndarray | None = None
                ) -> tuple[dict[str, Delivery], np.ndarray]:
