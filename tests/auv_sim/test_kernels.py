@@ -94,3 +94,14 @@ def test_a_kernel_operand_is_a_view_when_it_can_be_and_a_copy_otherwise():
     np.testing.assert_array_equal(b.reshape(view.shape), view)
     w = kernels.operand(np.array([0.1, 0.2])[:, None], (2, 5))      # a broadcast current: a writeable copy
     assert w.flags.writeable and w.shape == (2, 5)
+
+
+def test_the_closest_pair_check_looks_within_each_fleet_of_a_batch_only():
+    x = np.zeros((8, 2, 3))
+    x[0, 0] = [0.0, 3.0, 6.0]                 # fleet 0: 3 m apart
+    x[0, 1] = [0.0, 2.5, 9.0]                 # fleet 1: its closest pair 2.5 m apart
+    cols = kernels.operand(x, x.shape)
+    assert kernels.any_pair_within(cols, 3, 2.6)
+    assert not kernels.any_pair_within(cols, 3, 2.5)      # strictly closer than the radius
+    x[0, 1] = [6.1, 12.0, 18.0]               # fleet 1's first vehicle 0.1 m from fleet 0's last: not a pair
+    assert not kernels.any_pair_within(kernels.operand(x, x.shape), 3, 2.9)
