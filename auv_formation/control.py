@@ -635,9 +635,9 @@ def rotate(v: np.ndarray, e: np.ndarray) -> np.ndarray:
     """
     if v.shape[-1] == 2 and v.flags.c_contiguous:
         return (v.view(np.complex128) * e[..., None]).view(np.float64)
-    out = np.array(v, dtype=float, copy=True)
-    h = np.ascontiguousarray(v[..., :2])
-    out[..., :2] = (h.view(np.complex128) * e[..., None]).view(np.float64)
+    out = np.array(v, dtype=float, order="C")          # a copy; its horizontal part turned in place, as complex
+    h = out[..., :2].view(np.complex128)
+    np.multiply(h, e[..., None], out=h)
     return out
 
 

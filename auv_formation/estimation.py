@@ -137,6 +137,9 @@ class MeasurementConditioner:
         self.position = np.zeros(B + (n, 3))
         self.t_usbl = np.full(B + (n,), -np.inf)
         self.rejected = {r: 0 for r in REASONS}
+        # A row's stamps are finite from its first accepted sample on: once every row has had an IMU sample,
+        # a relative position, a filter update, the steps that handle rows without one are skipped.
+        self._imu_everywhere = self._rel_everywhere = self._tracked_everywhere = False
         self.health: Health | None = None
         # DVL propagation: the DVL velocity in compass axes at its stamp, and the accelerometer's history.
         self.v_dvl = np.zeros(B + (n, 3))         # [m/s, compass axes north, east, down]
@@ -185,8 +188,11 @@ class MeasurementConditioner:
         (..., n) per vehicle with ``per_half_edge=False``."""
         rows = self.owner if per_half_edge else slice(None)
         t_imu = self.t_imu[..., rows]
-        with np.errstate(invalid="ignore"):       # (rows without an IMU sample yet are masked out)
-            dt = np.where(np.isfinite(t_imu), stamp - t_imu, 0.0)
+        if self._imu_everywhere:
+            dt = stamp - t_imu
+        else:
+            with np.errstate(invalid="ignore"):       # (rows without an IMU sample yet are masked out)
+                dt = np.where(np.isfinite(t_imu), stamp - t_imu, 0.0)
         if not np.count_nonzero(dt):              # stamped with the IMU's own sample: its heading as is
             return self.heading[..., rows]
         return self.heading[..., rows] + self.nu[..., rows, 3] * _clip(dt, -1.0, 1.0)
@@ -194,7 +200,7 @@ class MeasurementConditioner:
     def _own_velocity(self, heading: np.ndarray | None = None) -> np.ndarray:
         """Own velocity over ground (..., n, 3) [m/s, compass axes] from the held DVL and heading."""
         v = self.nu[..., :3]
-        return rotate(np.ascontiguousarray(v), phasor(self.heading if heading is None else heading))
+        return rotate(v, phasor(self.heading if heading is None else heading))
 
     # -- submission --------------------------------------------------------
     def submit_neighbours(self, mask, rel_body, stamp, now: float) -> None:
@@ -210,6 +216,8 @@ class MeasurementConditioner:
         # takes them as they come, the IMU usually last) does not matter.
         self.rel = np.where(ok[..., None], rel_body, self.rel)
         self.t_rel = np.where(ok, stamp, self.t_rel)
+        if not self._rel_everywhere:
+            self._rel_everywhere = bool(np.isfinite(self.t_rel).all())
         if self.spec.filter:
             self._pending.append((ok, rel_body.copy(), stamp))
 
@@ -219,18 +227,21 @@ class MeasurementConditioner:
         for accepted, rel_body, stamp in self._pending:
             self._fresh_compass = None
             # Compass axes need the owner's heading: nothing is tracked before its first IMU sample.
-            ok = accepted & np.isfinite(self.t_imu[..., self.owner])
+            ok = accepted if self._imu_everywhere else accepted & np.isfinite(self.t_imu[..., self.owner])
             if not np.count_nonzero(ok):
                 continue
             z = rotate(rel_body, phasor(self._heading_at(stamp)))        # compass axes
-            if accepted.all():
+            every = self._imu_everywhere and accepted.all()
+            if every:
                 # Every row's latest measurement is this one: :meth:`measurements` reuses its compass axes.
                 self._fresh_compass = z
             own_v = self._own_velocity()[..., self.owner, :]
             lag = (stamp - self.t_dr) if self.t_dr is not None else np.zeros(stamp.shape)
             q = z + self.dr[..., self.owner, :] + own_v * lag[..., None]  # the neighbour, in the DR frame
-            fresh = ok & ~np.isfinite(self.t_rel_update)
-            dt = np.where(np.isfinite(self.t_rel_update), stamp - self.t_rel_update, 0.0)
+            tracked = self._tracked_everywhere         # (then no row is fresh)
+            if not tracked:
+                fresh = ok & ~np.isfinite(self.t_rel_update)
+            dt = stamp - self.t_rel_update if tracked else np.where(np.isfinite(self.t_rel_update), stamp - self.t_rel_update, 0.0)
             dt = _clip(dt, 0.0, self.spec.max_prediction_s)
             pred = self.q_est + self.w_est * dt[..., None]
             resid = q - pred
@@ -238,11 +249,17 @@ class MeasurementConditioner:
             new_q = pred + a * resid
             new_w = self.w_est + (b / np.fmax(dt, 1e-3))[..., None] * resid
             new_w = np.where((dt > 0)[..., None], new_w, self.w_est)
-            new_q = np.where(fresh[..., None], q, new_q)
-            new_w = np.where(fresh[..., None], own_v, new_w)             # prior: it moves like me
-            self.q_est = np.where(ok[..., None], new_q, self.q_est)
-            self.w_est = np.where(ok[..., None], new_w, self.w_est)
-            self.t_rel_update = np.where(ok, stamp, self.t_rel_update)
+            if not tracked:
+                new_q = np.where(fresh[..., None], q, new_q)
+                new_w = np.where(fresh[..., None], own_v, new_w)             # prior: it moves like me
+            if every:
+                self.q_est, self.w_est, self.t_rel_update = new_q, new_w, stamp.copy()
+            else:
+                self.q_est = np.where(ok[..., None], new_q, self.q_est)
+                self.w_est = np.where(ok[..., None], new_w, self.w_est)
+                self.t_rel_update = np.where(ok, stamp, self.t_rel_update)
+            if not tracked:
+                self._tracked_everywhere = bool(np.isfinite(self.t_rel_update).all())
         self._pending.clear()
 
     def submit_dvl(self, mask, velocity, stamp, now: float) -> None:
@@ -272,6 +289,8 @@ class MeasurementConditioner:
             self.heading = np.where(ok, both[..., 0], self.heading)
             self.nu[..., 3] = np.where(ok, both[..., 1], self.nu[..., 3])
             self.t_imu = np.where(ok, stamp, self.t_imu)
+            if not self._imu_everywhere:
+                self._imu_everywhere = bool(np.isfinite(self.t_imu).all())
             if force is not None and self.spec.dvl_imu:
                 f = np.asarray(force, dtype=float)
                 good = ok & np.isfinite(f).all(axis=-1)
@@ -288,12 +307,12 @@ class MeasurementConditioner:
         """The pending DVL velocities into ``v_dvl`` and accelerometer samples into the history, in the
         order they came, each rotated into compass axes with its own heading."""
         for ok, velocity, psi in self._dvl_pending:
-            v = rotate(np.ascontiguousarray(velocity), phasor(psi))
+            v = rotate(velocity, phasor(psi))
             self.v_dvl = np.where(ok[..., None], v, self.v_dvl)
         self._dvl_pending.clear()
         for good, a, heading, stamp in self._accel_pending:
             a[..., 2] += GRAVITY
-            a = rotate(np.ascontiguousarray(a), phasor(heading))
+            a = rotate(a, phasor(heading))
             self.acc_t[:-1] = self.acc_t[1:]             # drop the oldest sample (in place)
             self.acc_w[:-1] = self.acc_w[1:]
             self.acc_t[-1] = np.where(good, stamp, -np.inf)
@@ -317,7 +336,7 @@ class MeasurementConditioner:
         covered = (valid & (ts <= t0)).any(axis=0) & np.isfinite(t0)
         dv = (self.acc_w * dur[..., None]).sum(axis=0)
         v = self.v_dvl + dv
-        body = rotate(np.ascontiguousarray(v), phasor(heading).conj())
+        body = rotate(v, phasor(heading).conj())
         return body, covered
 
     def submit_depth(self, mask, depth, stamp, now: float) -> None:
@@ -363,7 +382,8 @@ class MeasurementConditioner:
             self.t_dr = t
             # Latency compensation: the latest measurement, moved to compass axes with the heading of its
             # stamp, advanced by the estimated relative velocity over its age, back to today's body frame.
-            age = _clip(np.where(np.isfinite(self.t_rel), t - self.t_rel, 0.0), 0.0, s.max_prediction_s)
+            age = _clip(age_rel if self._rel_everywhere else np.where(np.isfinite(self.t_rel), age_rel, 0.0), 0.0,
+                        s.max_prediction_s)
             if s.smooth:
                 compass = self.q_est + self.w_est * age[..., None] - self.dr[..., self.owner, :]
             else:

@@ -38,9 +38,20 @@ def smoothstep5(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quintic smoothstep S(s) = 10s^3 - 15s^4 + 6s^5 on [0, 1] and its first two derivatives."""
     s = np.clip(s, 0.0, 1.0)
     s2 = s * s
-    return (s2 * s * (10.0 - 15.0 * s + 6.0 * s2),
+    return (_smoothstep5_of(s, s2),
             30.0 * s2 * (1.0 - s) ** 2,
             60.0 * s * (1.0 - s) * (1.0 - 2.0 * s))
+
+
+def _smoothstep5_of(s: np.ndarray, s2: np.ndarray) -> np.ndarray:
+    """S(s) for s in [0, 1] and s2 = s * s (the position integrals need S alone, at 16 nodes a step)."""
+    return s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+
+
+def _smoothstep5_value(s: np.ndarray) -> np.ndarray:
+    """S(s) of :func:`smoothstep5` alone."""
+    s = np.clip(s, 0.0, 1.0)
+    return _smoothstep5_of(s, s * s)
 
 
 def _smoothstep5_point(s: float) -> tuple[float, float]:
@@ -273,7 +284,7 @@ def turn_shape(angle: float) -> tuple[float, float]:
     """(along, across): how far a smooth turn by ``angle`` [rad] moves per metre of its length, parallel to
     its entry direction and normal to it (towards the turn). Its heading follows a quintic smoothstep in arc
     length, theta(q) = theta_0 + angle S(q), so curvature rises from zero and falls back to zero."""
-    S, _, _ = smoothstep5(_GL_X)
+    S = _smoothstep5_value(_GL_X)
     a = abs(angle)
     return float(np.sum(_GL_W * np.cos(a * S))), float(np.sum(_GL_W * np.sin(a * S)))
 
@@ -335,7 +346,7 @@ class _Piecewise(_Common):
             tan[sel] = np.stack([np.cos(th), np.sin(th)], axis=-1)
             curv[sel] = angle * S1 / s_turn
             # Position: integrate the tangent from the turn's start (Gauss-Legendre, 16 nodes).
-            Sq, _, _ = smoothstep5(q[:, None] * _GL_X[None, :])
+            Sq = _smoothstep5_value(q[:, None] * _GL_X[None, :])
             thq = th0 + angle * Sq
             w = _GL_W[None, :] * ds[:, None]
             p[sel] = p0 + np.stack([np.sum(w * np.cos(thq), axis=1), np.sum(w * np.sin(thq), axis=1)], axis=-1)
@@ -353,7 +364,7 @@ class _Piecewise(_Common):
         S, S1 = _smoothstep5_point(q)
         th = th0 + angle * S
         # Position: the same 16-node Gauss-Legendre integral of the tangent as the vectorised path.
-        thq = th0 + angle * smoothstep5(q * _GL_X)[0]
+        thq = th0 + angle * _smoothstep5_value(q * _GL_X)
         w = _GL_W * ds
         return ((p0[0] + float(np.sum(w * np.cos(thq))), p0[1] + float(np.sum(w * np.sin(thq)))),
                 (math.cos(th), math.sin(th)), angle * S1 / s_turn)
