@@ -43,7 +43,7 @@ from auv_formation.params import controller_parameter_defaults, trajectory_param
 from auv_formation.ros.executor import make_executor, spin
 from auv_formation.ros.inbox import SensorInbox
 from auv_formation.ros.messages import to_ns, to_time
-from auv_formation.ros.qos import COMMAND_QOS, RECORD_QOS, SENSOR_QOS, SENSOR_QOS_BEST_EFFORT
+from auv_formation.ros.qos import COMMAND_QOS, SENSOR_QOS, SENSOR_QOS_BEST_EFFORT, STATUS_QOS
 
 _TYPED = {"string_array": Parameter.Type.STRING_ARRAY, "double_array": Parameter.Type.DOUBLE_ARRAY}
 _LEVEL = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
@@ -87,7 +87,7 @@ class FormationControllerNode(Node):
         qos = copy.copy(SENSOR_QOS if cfg.sensor_qos == "reliable" else SENSOR_QOS_BEST_EFFORT)
         qos.depth = cfg.sensor_queue_depth or (SENSOR_QOS.depth if cfg.lockstep else 2)
         self.thrust_pub = self.create_publisher(WrenchStamped, self.topics.thrust, COMMAND_QOS)
-        self.status_pub = self.create_publisher(DiagnosticArray, self.topics.status, RECORD_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, self.topics.status, STATUS_QOS)
         # Subscribed in the registry's order, the IMU last: the simulator publishes it last, and the
         # EventsExecutor runs callbacks in arrival order; the SingleThreadedExecutor (AUV_EXECUTOR=single)
         # takes ready subscriptions in creation order. Either way a step the IMU triggers has already

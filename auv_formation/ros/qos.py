@@ -17,6 +17,14 @@ COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=
 #: Status, ground truth and other records: reliable and deep enough that recorders keep every message.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+#: A controller's status (``formation_status``): a record that also keeps its last 200 messages (8 s at
+#: 25 Hz) for a subscriber that matches late. A restarted controller flies on as soon as the simulator has
+#: its command, while the monitor's reader may take seconds to discover the new process (measured: 5 s of
+#: sim time beside a CPU hog, the run's velocity funnels then judged against the dead process's last
+#: command); with this the monitor, subscribing the same way, receives what it missed. Volatile readers
+#: (``ros2 topic echo``) match it as they match any record; the recorder takes it the same way.
+STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /clock as the simulator offers it (a reliable publisher matches rclpy's best-effort clock subscription).
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)

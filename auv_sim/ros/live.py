@@ -15,7 +15,7 @@ from rclpy.serialization import deserialize_message
 from auv_formation.cdr import cdr_header_stamp
 from auv_formation.conventions import SIM_STATUS_TOPIC, Topics, vehicle_name
 from auv_formation.ros.messages import to_ns
-from auv_formation.ros.qos import RECORD_QOS
+from auv_formation.ros.qos import RECORD_QOS, STATUS_QOS
 from auv_sim.monitor import RecordBuilder, odometry_fields, status_values
 
 
@@ -33,11 +33,11 @@ class MonitorNode(Node):
         self.names = [vehicle_name(i) for i in range(n)]
         for nm in self.names:
             tp = Topics(nm)
-            self._subscribe(nm, tp.ground_truth, Odometry)
-            self._subscribe(nm, tp.status, DiagnosticArray)
+            self._subscribe(nm, tp.ground_truth, Odometry, RECORD_QOS)
+            self._subscribe(nm, tp.status, DiagnosticArray, STATUS_QOS)   # (a restarted controller's missed ones too)
         self.create_subscription(DiagnosticArray, SIM_STATUS_TOPIC, self._on_sim_status, RECORD_QOS)
 
-    def _subscribe(self, name: str, topic: str, msg_type: type) -> None:
+    def _subscribe(self, name: str, topic: str, msg_type: type, qos) -> None:
         store = self.raw.setdefault(topic, [])
         newest = self.newest
 
@@ -48,7 +48,7 @@ class MonitorNode(Node):
                 newest[topic] = stamp
 
         self.kind[topic] = (name, msg_type)
-        self.subs[topic] = self.create_subscription(msg_type, topic, keep, RECORD_QOS, raw=True)
+        self.subs[topic] = self.create_subscription(msg_type, topic, keep, qos, raw=True)
 
     def step_stamp(self) -> int:
         """Stamp [ns] of the newest step the simulator has published (its newest ground truth), -1 before any."""

@@ -227,7 +227,7 @@ def test_restart_on_crash_brings_killed_controllers_back_and_the_mission_passes(
                 "--set", "faults=[{kind: controller_crash, vehicle: 2, at_s: 12}, "
                 "{kind: controller_crash, vehicle: 3, at_s: 20}]")
     stdout, stderr = p.communicate(timeout=400)
-    assert p.returncode == 0, stderr[-2000:]
+    assert p.returncode == 0, stderr[-2000:] + stdout[-2000:]
     m = json.loads(stdout.strip().splitlines()[-1])
     kinds = [(e["event"], e["vehicle"]) for e in m["events"]]
     assert kinds == [("controller_killed", 2), ("controller_restarted", 2), ("controller_killed", 3),
@@ -247,7 +247,7 @@ def test_one_process_bringup_puts_every_controller_in_one_process_and_meets_the_
     out = tmp_path / "one"
     p = bringup("--out", str(out), "--duration", "30", "--one-process", "--json")
     stdout, stderr = p.communicate(timeout=300)
-    assert p.returncode == 0, stderr[-2000:]
+    assert p.returncode == 0, stderr[-2000:] + stdout[-2000:]
     m = json.loads(stdout.strip().splitlines()[-1])
     assert m["processes"] == 2
     assert set(json.loads((out / "pids.json").read_text())) == {"controllers", "simulator"}

@@ -140,3 +140,38 @@ def test_the_monitor_is_complete_in_lockstep_only_once_every_controller_answered
         mon.newest[Topics("auv1").status] = final - 40_000_000
         assert mon.complete()
         mon.destroy_node()
+
+
+def test_a_monitor_that_discovers_a_restarted_controller_late_still_gets_the_statuses_it_missed():
+    # A restarted controller flies on as soon as the simulator has its command; the monitor's reader may
+    # match it seconds later. The statuses published before that reach the monitor once it matches (the
+    # status topic keeps its last 200), so the run is judged by them, not by the dead process's last one.
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from auv_formation.conventions import Topics
+    from auv_formation.ros.qos import STATUS_QOS
+
+    with ros_context() as (ctx, ex, _):
+        ctrl = rclpy_node("controller", ctx, "/auv0")
+        pub = ctrl.create_publisher(DiagnosticArray, Topics("auv0").status, STATUS_QOS)
+        for k in range(50):
+            msg = DiagnosticArray()
+            msg.header.stamp.nanosec = 40_000_000 * k % 1_000_000_000
+            msg.header.stamp.sec = 40_000_000 * k // 1_000_000_000
+            msg.status = [DiagnosticStatus(name="auv0", values=[KeyValue(key="v_d.u", value=str(k))])]
+            pub.publish(msg)
+        mon = MonitorNode(1, context=ctx)                           # created after all 50 were published
+        ex.add_node(ctrl)
+        ex.add_node(mon)
+        status = mon.raw[Topics("auv0").status]
+        assert spin_until(ex, lambda: len(status) == 50, 10.0), f"{len(status)} of 50"
+        assert mon.answered("auv0") == 40_000_000 * 49
+        mon.destroy_node()
+        ctrl.destroy_node()
+
+
+def rclpy_node(name: str, ctx, namespace: str):
+    """A plain node (here: a controller stand-in that only publishes statuses)."""
+    import rclpy
+
+    return rclpy.create_node(name, context=ctx, namespace=namespace)
