@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+
 import numpy as np
 
 from auv_formation.errors import ConfigError

@@ -94,9 +94,9 @@ class SensorModel:
         rel = np.empty(batch + (self.H, 3))
         ok = np.empty(batch + (self.H,), dtype=bool)
         R = math.prod(batch)
-        kernels.sense(kernels.operand(x, x.shape), kernels.operand(water, (2,) + x.shape[1:]), self._first, self._second, self.n,
-                      self.sensing_range, d_all.reshape(R, -1), nu.reshape(4, -1), rel.reshape(R, self.H, 3),
-                      ok.reshape(R, self.H))
+        kernels.sense(kernels.operand(x, x.shape), kernels.operand(water, (2,) + x.shape[1:]), self._first,
+                      self._second, self.n, self.sensing_range, d_all.reshape(R, -1), nu.reshape(4, -1),
+                      rel.reshape(R, self.H, 3), ok.reshape(R, self.H))
         self.pair_distances = d_all
         dist = d_all[..., :self.H]
         p = x[0:3]
@@ -396,8 +396,9 @@ class SensorSuite:
 def specific_force(x: np.ndarray, a_tau: np.ndarray, plant, water: np.ndarray) -> np.ndarray:
     """What a level accelerometer reads, (3, ...) [m/s^2, FRD], in state ``x`` under the held input
     acceleration ``a_tau`` (:meth:`~auv_sim.model.PlantArrays.input_acceleration`) of ``plant`` in current
-    ``water``: the body-axes acceleration over ground minus gravity. The current's own change (minutes) is neglected, so over ground
-    ``a = nu_r_dot + omega x nu_r`` with ``nu_r_dot`` the model's acceleration relative to the water."""
+    ``water``: the body-axes acceleration over ground minus gravity. The current's own change (minutes) is
+    neglected, so over ground ``a = nu_r_dot + omega x nu_r`` with ``nu_r_dot`` the model's acceleration
+    relative to the water."""
     batch = x.shape[1:]
     out = np.empty((3,) + batch)
     kernels.specific_force(kernels.operand(x, x.shape), kernels.operand(a_tau, (4,) + batch), plant.coef,
