@@ -61,15 +61,19 @@ def _old(path: Path, now: float, min_age_s: float) -> bool:
         return False
 
 
-def in_use(shm_dir: Path = SHM_DIR) -> set[str] | None:
-    """Paths under ``shm_dir`` that a live process has mapped or open (from ``/proc``), or None where
-    ``/proc`` cannot be read (then nothing is known to be unused). Processes of other users, whose
-    ``/proc`` entries are closed to us, cannot use our files in practice (and we could not remove theirs)."""
+def in_use(shm_dir: Path = SHM_DIR, pids=None) -> set[str] | None:
+    """Paths under ``shm_dir`` that a live process (of ``pids``, or any) has mapped or open (from ``/proc``),
+    or None where ``/proc`` cannot be read (then nothing is known to be unused). Processes of other users,
+    whose ``/proc`` entries are closed to us, cannot use our files in practice (and we could not remove
+    theirs)."""
     prefix = str(shm_dir).rstrip("/") + "/"
-    try:
-        pids = [p for p in os.listdir("/proc") if p.isdigit()]
-    except OSError:
-        return None
+    if pids is not None:
+        pids = [str(p) for p in pids]
+    else:
+        try:
+            pids = [p for p in os.listdir("/proc") if p.isdigit()]
+        except OSError:
+            return None
     out: set[str] = set()
     for pid in pids:
         try:

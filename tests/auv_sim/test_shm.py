@@ -65,5 +65,7 @@ def test_a_lockless_port_that_no_process_maps_is_stale_whatever_its_number_and_a
         stale = {p.name for p in shm.stale_files(shm_dir=tmp_path, min_age_s=0.0, unmapped_min_age_s=0.0)}
         assert stale == {"fastrtps_port7008", "sem.fastrtps_port7008_mutex"}
         assert str(tmp_path / "fastrtps_port7009") in shm.in_use(tmp_path)
+        assert str(tmp_path / "fastrtps_port7009") in shm.in_use(tmp_path, pids=[os.getpid()])   # ours, by pid
+        assert shm.in_use(tmp_path, pids=[os.getppid()]) == set()                             # not the parent's
     assert shm.clean(shm_dir=tmp_path, min_age_s=0.0, unmapped_min_age_s=0.0) == 4   # unmapped now: both go
     assert list(tmp_path.iterdir()) == []

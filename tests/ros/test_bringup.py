@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -61,13 +62,24 @@ def wait_for_line(proc, text: str, timeout_s: float) -> str:
     raise AssertionError(f"{text!r} not printed; got:\n{seen}")
 
 
-def mission_leftovers(domain: int) -> list[Path]:
+def mission_leftovers(domain: int, used: set[str] | None = None) -> list[Path]:
     """Stale Fast DDS files a stopped mission on ``domain`` could have left: its domain's ports and any
-    segment or port whose lock nobody holds. Not the lock-less data ports no process maps: Fast DDS numbers
-    those from 7000 in every domain, so one left by another test's killed process (the other xdist worker)
-    cannot be told from ours; the suite's /dev/shm count before and after covers them (tests/auv_sim/test_shm.py
-    the rule)."""
-    return shm.stale_files({domain}, min_age_s=0.0, unmapped_min_age_s=math.inf)
+    segment or port whose lock nobody holds, of those its processes mapped or held open while flying
+    (``used``, from :func:`auv_sim.ros.shm.in_use` of their pids; None: any). Another test's killed
+    controllers (the other xdist worker kills some too) leave unlocked files until their own bringup ends,
+    and those are not ours. Not the lock-less data ports no process maps: Fast DDS numbers those from 7000
+    in every domain, so one left by another test's killed process cannot be told from ours; the suite's
+    /dev/shm count before and after covers them (tests/auv_sim/test_shm.py the rule)."""
+    stale = shm.stale_files({domain}, min_age_s=0.0, unmapped_min_age_s=math.inf)
+    if used is None:
+        return stale
+
+    def ours(path: Path) -> bool:
+        base = path.name.removeprefix("sem.").removesuffix("_mutex").removesuffix("_el").removesuffix("_sl")
+        port = re.match(r"^fastrtps_port(\d+)$", base)
+        return bool(port and shm.port_domain(int(port.group(1))) == domain) or str(path.parent / base) in used
+
+    return [p for p in stale if ours(p)]
 
 
 AGREEMENT_S = 60.0
@@ -171,13 +183,15 @@ def test_a_dead_controller_fails_the_mission_and_is_named(tmp_path):
     seen = wait_for_line(p, "flying the mission", 120)
     domain = int(seen.split("ROS_DOMAIN_ID=")[1].split()[0])
     pids = json.loads((out / "pids.json").read_text())
+    used = shm.in_use(pids=pids.values())                     # the mission's own Fast DDS files
+    assert used
     os.kill(pids["auv2"], signal.SIGKILL)
     p.wait(timeout=60)
     stderr = p.stderr.read()
     assert p.returncode == 1
     assert "auv2 exited with code -9" in stderr
     assert not [name for name, pid in pids.items() if alive(pid)]
-    assert not mission_leftovers(domain)                      # nothing of the mission left in /dev/shm
+    assert not mission_leftovers(domain, used)                # nothing of the mission left in /dev/shm
 
 
 def test_a_frozen_controller_ends_the_mission_within_the_stall_timeout_naming_it(tmp_path):
