@@ -10,8 +10,8 @@ computer and stays plain NumPy.
 Every kernel works on 2-D arrays ``(rows, cols)``: a component per row (the state's layout, see
 :mod:`auv_sim.model`) and one column per vehicle of every batch member (``cols = prod(*B) n``), each
 C-contiguous float64; :func:`operand` makes one of a fleet-shaped array (a view when it can).
-The operations are IEEE double arithmetic in the order written (no fast-math, no fused multiply-add),
-so a kernel's result does not depend on how many vehicles share a call.
+The operations are IEEE double arithmetic in the order written (no fast-math; a fused multiply-add only
+where :func:`fma` is written), so a kernel's result does not depend on how many vehicles share a call.
 
 The signatures are given, so each kernel is compiled once when this module is first imported and read
 back from numba's cache (``__pycache__``) afterwards.
@@ -116,9 +116,11 @@ def sense(x, water, first, second, n, sensing_range, d_all, nu, rel, ok):
     NumPy's complex product ``conj(exp(i psi)) (a + i b)`` on hardware with FMA).
     """
     H = rel.shape[1]
+    cos = np.empty(x.shape[1])
+    sin = np.empty(x.shape[1])
     for i in range(x.shape[1]):
-        c = math.cos(x[3, i])
-        s = math.sin(x[3, i])
+        c = cos[i] = math.cos(x[3, i])
+        s = sin[i] = math.sin(x[3, i])
         for j in range(4):
             nu[j, i] = x[4 + j, i]
         nu[0, i] += fma(water[0, i], c, water[1, i] * s)
@@ -137,8 +139,8 @@ def sense(x, water, first, second, n, sensing_range, d_all, nu, rel, ok):
                 seen = d < sensing_range
                 ok[r, k] = seen
                 if seen:
-                    c = math.cos(x[3, a])
-                    s = math.sin(x[3, a])
+                    c = cos[a]                               # (the owner's heading)
+                    s = sin[a]
                     rel[r, k, 0] = fma(dx, c, dy * s)
                     rel[r, k, 1] = fma(dx, -s, dy * c)
                     rel[r, k, 2] = dz
