@@ -39,6 +39,20 @@ def port_domain(port: int) -> int | None:
     return (port - PORT_BASE) // DOMAIN_GAIN if port >= PORT_BASE else None
 
 
+def base_name(name: str) -> str:
+    """The segment or port a Fast DDS lock file or port mutex belongs to (its own name for the others)."""
+    name = name.removeprefix("sem.").removesuffix("_mutex")
+    for s in _LOCK_SUFFIXES:
+        name = name.removesuffix(s)
+    return name
+
+
+def file_domain(name: str) -> int | None:
+    """The ROS domain of a Fast DDS file by its name (a well-known port's, or its lock's or mutex's), else None."""
+    port = _PORT.match(base_name(name))
+    return port_domain(int(port.group(1))) if port else None
+
+
 def _locked(path: Path) -> bool:
     """Whether a live process holds ``path`` (a Fast DDS lock file) with flock."""
     try:

@@ -15,6 +15,10 @@ def test_port_numbers_map_to_their_ros_domain():
     assert shm.port_domain(7400) == 0 and shm.port_domain(7649) == 0
     assert shm.port_domain(7650) == 1 and shm.port_domain(8411) == 4
     assert shm.port_domain(7001) is None
+    assert shm.file_domain("fastrtps_port8411") == shm.file_domain("sem.fastrtps_port8411_mutex") == 4
+    assert shm.file_domain("fastrtps_port8411_el") == 4 and shm.file_domain("fastrtps_port7006_sl") is None
+    assert shm.base_name("fastrtps_0123456789abcdef_el") == "fastrtps_0123456789abcdef"
+    assert shm.file_domain("fastrtps_0123456789abcdef") is None
 
 
 def test_a_killed_participants_files_are_stale_and_a_live_ones_are_kept(tmp_path):

@@ -3,7 +3,6 @@
 import json
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -74,12 +73,7 @@ def mission_leftovers(domain: int, used: set[str] | None = None) -> list[Path]:
     if used is None:
         return stale
 
-    def ours(path: Path) -> bool:
-        base = path.name.removeprefix("sem.").removesuffix("_mutex").removesuffix("_el").removesuffix("_sl")
-        port = re.match(r"^fastrtps_port(\d+)$", base)
-        return bool(port and shm.port_domain(int(port.group(1))) == domain) or str(path.parent / base) in used
-
-    return [p for p in stale if ours(p)]
+    return [p for p in stale if shm.file_domain(p.name) == domain or str(p.parent / shm.base_name(p.name)) in used]
 
 
 AGREEMENT_S = 60.0
