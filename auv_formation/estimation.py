@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_formation import streams
+from auv_formation import kernels, streams
 from auv_formation.control import ConditionerSpec, Measurements, phasor, rotate
 
 STREAMS = tuple(s.name for s in streams.CONDITIONED)
@@ -78,6 +78,10 @@ def _stamps(stamp, mask) -> np.ndarray:
     stamp = np.asarray(stamp, dtype=float)
     shape = np.shape(mask)
     return stamp if stamp.shape == shape else np.broadcast_to(stamp, shape)
+
+
+_NONE = np.empty((0, 0, 0))
+"""A kernel operand with nothing in it (a stream held in one array)."""
 
 
 def _count(mask) -> int:
@@ -137,9 +141,11 @@ class MeasurementConditioner:
         self.position = np.zeros(B + (n, 3))
         self.t_usbl = np.full(B + (n,), -np.inf)
         self.rejected = {r: 0 for r in REASONS}
+        self._counts = np.zeros(3, dtype=np.int64)
+        """The kernel's rejection counters (non_finite, out_of_order, future) not yet in ``rejected``."""
         # A row's stamps are finite from its first accepted sample on: once every row has had an IMU sample,
-        # a relative position, a filter update, the steps that handle rows without one are skipped.
-        self._imu_everywhere = self._rel_everywhere = self._tracked_everywhere = False
+        # the steps that handle rows without one are skipped.
+        self._imu_everywhere = False
         self.health: Health | None = None
         # DVL propagation: the DVL velocity in compass axes at its stamp, and the accelerometer's history.
         self.v_dvl = np.zeros(B + (n, 3))         # [m/s, compass axes north, east, down]
@@ -154,34 +160,38 @@ class MeasurementConditioner:
         """DVL samples (accepted rows, body velocity, heading at the stamp) not yet in ``v_dvl``."""
         self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         """Relative positions (accepted mask, body-frame value, stamp) not yet tracked by the filter."""
-        self._fresh_compass: np.ndarray | None = None
-        """The compass-axes fix of every row when the last one tracked updated them all, else None."""
+        self._compass = np.zeros(B + (H, 3))
+        self._fresh = False
+        """Whether ``_compass`` holds every row's latest fix in compass axes (the last one tracked renewed
+        them all)."""
+        self._timeouts = np.array([getattr(spec, f"{name}_timeout_s") for name in kernels.TIMEOUTS], dtype=float)
+        # The kernels' (rows, R[, C]) views of the state, written in place (so no attribute above is rebound).
+        k = kernels.rows
+        self._k_rel, self._k_t_rel, self._k_q, self._k_w = k(self.rel, 2), k(self.t_rel, 1), k(self.q_est, 2), k(self.w_est, 2)
+        self._k_t_update, self._k_compass = k(self.t_rel_update, 1), k(self._compass, 2)
+        self._k_dr, self._k_nu = k(self.dr, 2), k(self.nu, 2)
+        self._k_velocity, self._k_rate = self._k_nu[:, :, :3], self._k_nu[:, :, 3:]
+        self._k_t_dvl, self._k_heading, self._k_t_imu = k(self.t_dvl, 1), k(self.heading, 1), k(self.t_imu, 1)
+        self._k_depth, self._k_t_depth = k(self.depth, 1), k(self.t_depth, 1)
+        self._k_position, self._k_t_usbl = k(self.position, 2), k(self.t_usbl, 1)
 
-    # -- validation --------------------------------------------------------
-    def _accept(self, mask: np.ndarray, values: np.ndarray, stamp: np.ndarray, last: np.ndarray,
-                now: float) -> np.ndarray:
-        """Rows of ``mask`` that pass the checks (counting those that do not)."""
+    # -- validation ---------------------------------------------------------
+    def _accept(self, mask, values, stamp, now: float, last: np.ndarray, held: np.ndarray,
+                held2: np.ndarray = _NONE) -> tuple[np.ndarray, int]:
+        """Rows of ``mask`` whose sample passes the checks (:func:`auv_formation.kernels.accept`, counting
+        those that do not), held: the stamp into ``last`` and the values into ``held`` (and ``held2``),
+        kernel views of the state. Returns the accepted rows (shaped like ``mask``) and their number."""
         mask = np.asarray(mask, dtype=bool)
-        offered = np.count_nonzero(mask)
-        if not offered:
-            return mask
-        # The usual case first, in few calls: every value finite and every offered stamp in order (a NaN
-        # stamp fails both comparisons) and not in the future.
-        ok = stamp > last
-        ok &= stamp <= now + self.spec.max_future_s
-        ok &= mask
-        if np.count_nonzero(ok) == offered and np.isfinite(values).all():
-            return ok                     # nothing rejected: no reasons to count
-        vals = values.reshape(mask.shape + (-1,)) if values.ndim > mask.ndim else values[..., None]
-        finite = np.isfinite(vals).all(axis=-1) & np.isfinite(stamp)
-        bad = mask & ~finite
-        self.rejected["non_finite"] += _count(bad)
-        ok = mask & finite
-        old = ok & (stamp <= last)
-        self.rejected["out_of_order"] += _count(old)
-        future = ok & (stamp > now + self.spec.max_future_s)
-        self.rejected["future"] += _count(future)
-        return ok & ~old & ~future
+        m2 = kernels.rows(mask, 1)
+        stamp = kernels.rows(_stamps(stamp, mask), 1)
+        values = np.asarray(values, dtype=float).reshape(m2.shape + (-1,))
+        ok, n_ok, n_bad = kernels.accept(m2, values, stamp, last, now + self.spec.max_future_s, self._counts,
+                                         held, held2)
+        if n_bad:
+            for reason, count in zip(REASONS, self._counts.tolist()):
+                self.rejected[reason] += count
+            self._counts[:] = 0
+        return ok.reshape(mask.shape), n_ok
 
     def _heading_at(self, stamp: np.ndarray, per_half_edge: bool = True) -> np.ndarray:
         """Own heading extrapolated with the gyro to ``stamp``: (..., H) for each half-edge's owner, or
@@ -197,84 +207,43 @@ class MeasurementConditioner:
             return self.heading[..., rows]
         return self.heading[..., rows] + self.nu[..., rows, 3] * _clip(dt, -1.0, 1.0)
 
-    def _own_velocity(self, heading: np.ndarray | None = None) -> np.ndarray:
-        """Own velocity over ground (..., n, 3) [m/s, compass axes] from the held DVL and heading."""
-        v = self.nu[..., :3]
-        return rotate(v, phasor(self.heading if heading is None else heading))
-
     # -- submission --------------------------------------------------------
     def submit_neighbours(self, mask, rel_body, stamp, now: float) -> None:
         """Relative positions (..., H, 3) [m, body frame of the owner] acquired at ``stamp`` (..., H) [s]."""
-        rel_body = np.asarray(rel_body, dtype=float)
-        stamp = _stamps(stamp, mask)
-        ok = self._accept(mask, rel_body, stamp, self.t_rel, now)
-        if not np.count_nonzero(ok):
+        rel_body = np.array(rel_body, dtype=float)
+        ok, n_ok = self._accept(mask, rel_body, stamp, now, self._k_t_rel, self._k_rel)
+        if not n_ok:
             return
         # The distance law uses the latest measurement itself (a smoothing filter's lag destabilises the
         # formation's fast modes); the alpha-beta filter estimates the relative velocity only. It runs when
         # the step's measurements are read, so the order in which a step's messages arrive (a ROS node
         # takes them as they come, the IMU usually last) does not matter.
-        self.rel = np.where(ok[..., None], rel_body, self.rel)
-        self.t_rel = np.where(ok, stamp, self.t_rel)
-        if not self._rel_everywhere:
-            self._rel_everywhere = bool(np.isfinite(self.t_rel).all())
         if self.spec.filter:
-            self._pending.append((ok, rel_body.copy(), stamp))
+            self._pending.append((ok, rel_body, _stamps(stamp, ok)))
 
     def _track_neighbours(self) -> None:
-        """The alpha-beta update of every relative position submitted since the last read."""
-        self._fresh_compass = None
+        """The alpha-beta update of every relative position submitted since the last read
+        (:func:`auv_formation.kernels.track`)."""
+        k = kernels.rows
+        self._fresh = False
         for accepted, rel_body, stamp in self._pending:
-            self._fresh_compass = None
-            # Compass axes need the owner's heading: nothing is tracked before its first IMU sample.
-            ok = accepted if self._imu_everywhere else accepted & np.isfinite(self.t_imu[..., self.owner])
-            if not np.count_nonzero(ok):
-                continue
-            z = rotate(rel_body, phasor(self._heading_at(stamp)))        # compass axes
-            every = self._imu_everywhere and accepted.all()
-            if every:
-                # Every row's latest measurement is this one: :meth:`measurements` reuses its compass axes.
-                self._fresh_compass = z
-            own_v = self._own_velocity()[..., self.owner, :]
-            lag = (stamp - self.t_dr) if self.t_dr is not None else np.zeros(stamp.shape)
-            q = z + self.dr[..., self.owner, :] + own_v * lag[..., None]  # the neighbour, in the DR frame
-            tracked = self._tracked_everywhere         # (then no row is fresh)
-            if not tracked:
-                fresh = ok & ~np.isfinite(self.t_rel_update)
-            dt = stamp - self.t_rel_update if tracked else np.where(np.isfinite(self.t_rel_update), stamp - self.t_rel_update, 0.0)
-            dt = _clip(dt, 0.0, self.spec.max_prediction_s)
-            pred = self.q_est + self.w_est * dt[..., None]
-            resid = q - pred
-            a, b = self.spec.alpha, self.spec.beta
-            new_q = pred + a * resid
-            new_w = self.w_est + (b / np.fmax(dt, 1e-3))[..., None] * resid
-            new_w = np.where((dt > 0)[..., None], new_w, self.w_est)
-            if not tracked:
-                new_q = np.where(fresh[..., None], q, new_q)
-                new_w = np.where(fresh[..., None], own_v, new_w)             # prior: it moves like me
-            if every:
-                self.q_est, self.w_est, self.t_rel_update = new_q, new_w, stamp.copy()
-            else:
-                self.q_est = np.where(ok[..., None], new_q, self.q_est)
-                self.w_est = np.where(ok[..., None], new_w, self.w_est)
-                self.t_rel_update = np.where(ok, stamp, self.t_rel_update)
-            if not tracked:
-                self._tracked_everywhere = bool(np.isfinite(self.t_rel_update).all())
+            done = kernels.track(k(accepted, 1), k(rel_body, 2), k(stamp, 1), self.owner, self._k_heading,
+                                 self._k_rate[:, :, 0], self._k_t_imu, self._k_nu, self._k_dr,
+                                 np.nan if self.t_dr is None else self.t_dr, self._k_q, self._k_w, self._k_t_update,
+                                 self.spec.alpha, self.spec.beta, self.spec.max_prediction_s, self._k_compass)
+            # Every row's latest measurement is this one: :meth:`measurements` reuses its compass axes.
+            self._fresh = done == accepted.size
         self._pending.clear()
 
     def submit_dvl(self, mask, velocity, stamp, now: float) -> None:
         """Body velocity over ground (..., n, 3) [m/s, FRD] at ``stamp`` [s]."""
-        velocity = np.asarray(velocity, dtype=float)
-        stamp = _stamps(stamp, mask)
-        ok = self._accept(mask, velocity, stamp, self.t_dvl, now)
-        if np.count_nonzero(ok):
-            self.nu[..., :3] = np.where(ok[..., None], velocity, self.nu[..., :3])
-            self.t_dvl = np.where(ok, stamp, self.t_dvl)
-            if self.spec.dvl_imu:
-                if ok.all():
-                    self._dvl_pending.clear()               # every row's velocity is this one's
-                psi = self._heading_at(stamp, per_half_edge=False)                # heading at the DVL stamp
-                self._dvl_pending.append((ok, velocity.copy(), psi))
+        velocity = np.array(velocity, dtype=float)
+        ok, n_ok = self._accept(mask, velocity, stamp, now, self._k_t_dvl, self._k_velocity)
+        if n_ok and self.spec.dvl_imu:
+            if n_ok == ok.size:
+                self._dvl_pending.clear()               # every row's velocity is this one's
+            psi = self._heading_at(_stamps(stamp, ok), per_half_edge=False)       # heading at the DVL stamp
+            self._dvl_pending.append((ok, velocity, psi))
 
     def submit_imu(self, mask, heading, yaw_rate, stamp, now: float, force=None) -> None:
         """Heading psi (..., n) [rad] and yaw rate (..., n) [rad/s] at ``stamp`` [s], and optionally the
@@ -283,12 +252,8 @@ class MeasurementConditioner:
         both = np.empty(heading.shape + (2,))
         both[..., 0] = heading
         both[..., 1] = yaw_rate
-        stamp = _stamps(stamp, mask)
-        ok = self._accept(mask, both, stamp, self.t_imu, now)
-        if np.count_nonzero(ok):
-            self.heading = np.where(ok, both[..., 0], self.heading)
-            self.nu[..., 3] = np.where(ok, both[..., 1], self.nu[..., 3])
-            self.t_imu = np.where(ok, stamp, self.t_imu)
+        ok, n_ok = self._accept(mask, both, stamp, now, self._k_t_imu, self._k_heading[:, :, None], self._k_rate)
+        if n_ok:
             if not self._imu_everywhere:
                 self._imu_everywhere = bool(np.isfinite(self.t_imu).all())
             if force is not None and self.spec.dvl_imu:
@@ -300,7 +265,7 @@ class MeasurementConditioner:
                 self.rejected["implausible"] += _count(good & ~plausible)
                 good &= plausible
                 if np.count_nonzero(good):
-                    self._accel_pending.append((good, f.copy(), both[..., 0], stamp))
+                    self._accel_pending.append((good, f.copy(), both[..., 0], _stamps(stamp, ok)))
                     self._have_acc = True
 
     def _settle(self) -> None:
@@ -341,21 +306,11 @@ class MeasurementConditioner:
 
     def submit_depth(self, mask, depth, stamp, now: float) -> None:
         """Depth (..., n) [m] at ``stamp`` [s]."""
-        depth = np.asarray(depth, dtype=float)
-        stamp = _stamps(stamp, mask)
-        ok = self._accept(mask, depth, stamp, self.t_depth, now)
-        if np.count_nonzero(ok):
-            self.depth = np.where(ok, depth, self.depth)
-            self.t_depth = np.where(ok, stamp, self.t_depth)
+        self._accept(mask, depth, stamp, now, self._k_t_depth, self._k_depth[:, :, None])
 
     def submit_usbl(self, mask, position, stamp, now: float) -> None:
         """Absolute position (..., n, 3) [m, NED] at ``stamp`` [s]."""
-        position = np.asarray(position, dtype=float)
-        stamp = _stamps(stamp, mask)
-        ok = self._accept(mask, position, stamp, self.t_usbl, now)
-        if np.count_nonzero(ok):
-            self.position = np.where(ok[..., None], position, self.position)
-            self.t_usbl = np.where(ok, stamp, self.t_usbl)
+        self._accept(mask, position, stamp, now, self._k_t_usbl, self._k_position)
 
     def submit(self, stream: str, mask, values, stamp, now: float) -> None:
         """A sample of any stream by its name (:mod:`auv_formation.streams`): neighbour, dvl, depth or usbl
@@ -365,57 +320,34 @@ class MeasurementConditioner:
 
     # -- output ------------------------------------------------------------
     def measurements(self, t: float) -> tuple[Measurements, Health]:
-        """The controller's inputs at control time ``t`` [s] and what is usable."""
+        """The controller's inputs at control time ``t`` [s] and what is usable (:func:`auv_formation.kernels.read`)."""
         s = self.spec
-        age_rel = t - self.t_rel
-        nb_ok = age_rel <= s.neighbour_timeout_s
-        age_imu = t - self.t_imu
-        imu_ok = age_imu <= s.imu_timeout_s
-        # Heading now: the last heading advanced by the gyro over its age (bounded by the timeout).
-        heading = self.heading + self.nu[..., 3] * _clip(np.where(imu_ok, age_imu, 0.0), 0.0, s.imu_timeout_s)
         if s.filter:
             self._track_neighbours()
-            # Dead-reckon the own position to t (compass axes) with the held DVL and heading.
-            own_v = self._own_velocity(heading)
-            if self.t_dr is not None:
-                self.dr = self.dr + own_v * max(t - self.t_dr, 0.0)
+        rel, nbr_v, age_rel, nb_ok, heading, position, ages, oks = kernels.read(
+            t, self._timeouts, s.max_prediction_s, s.filter, s.smooth, self._fresh, self.owner, self._k_t_rel,
+            self._k_rel, self._k_t_imu, self._k_heading, self._k_rate[:, :, 0], self._k_nu, self._k_dr,
+            np.nan if self.t_dr is None else self.t_dr, self._k_q, self._k_w, self._k_compass, self._k_t_usbl,
+            self._k_position, self._k_t_dvl, self._k_t_depth)
+        if s.filter:
             self.t_dr = t
-            # Latency compensation: the latest measurement, moved to compass axes with the heading of its
-            # stamp, advanced by the estimated relative velocity over its age, back to today's body frame.
-            age = _clip(age_rel if self._rel_everywhere else np.where(np.isfinite(self.t_rel), age_rel, 0.0), 0.0,
-                        s.max_prediction_s)
-            if s.smooth:
-                compass = self.q_est + self.w_est * age[..., None] - self.dr[..., self.owner, :]
-            else:
-                compass = self._fresh_compass
-                if compass is None:
-                    compass = rotate(self.rel, phasor(self._heading_at(self.t_rel)))
-                compass = compass + (self.w_est - own_v[..., self.owner, :]) * age[..., None]
-            rel = rotate(compass, phasor(heading[..., self.owner]).conj())
-        else:
-            rel = self.rel
-        rel = np.where(nb_ok[..., None], rel, 0.0)
-        age_dvl, age_depth, age_usbl = t - self.t_dvl, t - self.t_depth, t - self.t_usbl
-        usbl_ok = age_usbl <= s.usbl_timeout_s
-        # Dead-reckon the USBL position to now with the DVL (the fix is slow and late).
-        position = self.position.copy()
-        if np.count_nonzero(usbl_ok):
-            lead = _clip(np.where(usbl_ok, age_usbl, 0.0), 0.0, s.usbl_timeout_s)
-            if np.count_nonzero(lead):               # (a fix of this very instant is used as is)
-                c, sn = np.cos(heading), np.sin(heading)
-                v = self.nu[..., :3]
-                world = np.stack([c * v[..., 0] - sn * v[..., 1], sn * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
-                position = position + world * lead[..., None]
-        nbr_v = np.where(nb_ok[..., None], self.w_est, 0.0) if s.filter else None
+        B = self.batch_shape
+        H, n = len(self.owner), self.n
+        heading = heading.reshape(B + (n,))
+        ages = ages.reshape(B + (n, 4))
+        oks = oks.reshape(B + (n, 4))
         nu = self.nu.copy()
         late = t - self.t_dvl > 1e-9                         # a DVL sample of this very instant is used as is
         if s.dvl_imu and self._have_acc and np.count_nonzero(late):
             body, covered = self._propagated_velocity(t, heading)
             nu[..., :3] = np.where((covered & late)[..., None], body, nu[..., :3])
-        m = Measurements(rel=rel, nu=nu, depth=self.depth.copy(), heading=heading, position=position,
-                         rel_ok=nb_ok, nbr_velocity=nbr_v)
-        self.health = Health(neighbour_ok=nb_ok, dvl_ok=age_dvl <= s.dvl_timeout_s, imu_ok=imu_ok,
-                             depth_ok=age_depth <= s.depth_timeout_s, usbl_ok=usbl_ok,
-                             age={"neighbour": age_rel, "dvl": age_dvl, "imu": age_imu, "depth": age_depth,
-                                  "usbl": age_usbl})
+        nb_ok = nb_ok.reshape(B + (H,))
+        age_rel = age_rel.reshape(B + (H,))
+        m = Measurements(rel=rel.reshape(B + (H, 3)), nu=nu, depth=self.depth.copy(), heading=heading,
+                         position=position.reshape(B + (n, 3)), rel_ok=nb_ok,
+                         nbr_velocity=nbr_v.reshape(B + (H, 3)) if s.filter else None)
+        self.health = Health(neighbour_ok=nb_ok, dvl_ok=oks[..., 0], imu_ok=oks[..., 1], depth_ok=oks[..., 2],
+                             usbl_ok=oks[..., 3],
+                             age={"neighbour": age_rel, "dvl": ages[..., 0], "imu": ages[..., 1],
+                                  "depth": ages[..., 2], "usbl": ages[..., 3]})
         return m, self.health

@@ -41,14 +41,14 @@ def test_no_module_outside_a_ros_subpackage_imports_rclpy():
     assert r.stdout.strip() == "{}", r.stdout
 
 
-def test_the_controller_side_never_loads_the_simulators_compiler():
-    """numba (LLVM, ~65 MB a process) serves the simulator's kernels only: a vehicle's controller node and
-    everything in auv_formation run without it."""
+def test_the_controller_side_never_loads_the_simulator():
+    """A vehicle's controller node and everything in auv_formation run without auv_sim (the vehicle's
+    computer carries no simulator); their compiled loops are auv_formation's own kernels."""
     names = [mod.name for mod in pkgutil.walk_packages(auv_formation.__path__, "auv_formation.")]
-    assert "auv_formation.ros.controller" in names
+    assert "auv_formation.ros.controller" in names and "auv_formation.kernels" in names
     code = ("import importlib, sys\n"
             f"for name in {names!r}:\n"
             "    importlib.import_module(name)\n"
-            "print(sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'llvmlite', 'auv_sim'}))\n")
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'auv_sim', 'matplotlib', 'mcap', 'rosbags'}))\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "[]", r.stdout
