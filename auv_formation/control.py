@@ -35,10 +35,10 @@ import math
 from dataclasses import dataclass
 import numpy as np
 
+from auv_formation import kernels
 from auv_formation.errors import ConfigError
 from auv_formation.schema import keys, option, section, validate
-from auv_formation.performance import (DistanceFunnel, inside_distance_funnel, modulated_distance_error,
-                                       modulated_velocity_error)
+from auv_formation.performance import DistanceFunnel, inside_distance_funnel
 from auv_formation.pace import Pace, PaceSpec
 from auv_formation.trajectory import Trajectory
 
@@ -163,6 +163,10 @@ class YawSpec:
     def __post_init__(self) -> None:
         validate(self, "yaw")
 
+    def gains(self) -> tuple[float, float, float]:
+        """(k_psi, k_r, blend_speed), as :func:`auv_formation.kernels.yaw_torque` takes them."""
+        return (float(self.k_psi), float(self.k_r), float(self.blend_speed))
+
 
 @dataclass(frozen=True)
 class PredictorSpec:
@@ -251,6 +255,10 @@ class DepthSpec:
     def __post_init__(self) -> None:
         validate(self, "depth")
 
+    def gains(self) -> tuple[float, float, float, float, float]:
+        """(target, k_p, k_i, k_d, integral_limit), as :func:`auv_formation.kernels.depth_pid` takes them."""
+        return (float(self.target), float(self.k_p), float(self.k_i), float(self.k_d), float(self.integral_limit))
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -324,9 +332,9 @@ def signed_area(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def guarded_triangles(owner: np.ndarray, d_star: np.ndarray, area_star: np.ndarray, spec: OrientationSpec,
-                      n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The triangles :class:`OrientationSpec` guards: (pairs (T, 2), their desired areas (T,), owner sums
-    (n, T)) from every half-edge pair's desired area (:func:`neighbour_pairs` order); None if none is
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The triangles :class:`OrientationSpec` guards: (pairs (T, 2), their desired areas (T,), their owners
+    (T,)) from every half-edge pair's desired area (:func:`neighbour_pairs` order); None if none is
     guarded (every triangle nearly collinear)."""
     pairs = neighbour_pairs(owner)
     area_star = np.asarray(area_star, dtype=float)
@@ -337,32 +345,25 @@ def guarded_triangles(owner: np.ndarray, d_star: np.ndarray, area_star: np.ndarr
     keep = np.abs(area_star) >= spec.min_area * d[pairs[:, 0]] * d[pairs[:, 1]]
     if not keep.any():
         return None
-    return pairs[keep], area_star[keep], segment_matrix(owner[pairs[keep, 0]], n)
+    return pairs[keep], area_star[keep], np.asarray(owner, dtype=np.intp)[pairs[keep, 0]]
 
 
-def orientation_velocity(rel: np.ndarray, pairs: np.ndarray, area_star: np.ndarray, S_pairs: np.ndarray,
+def orientation_velocity(rel: np.ndarray, pairs: np.ndarray, area_star: np.ndarray, tri_owner: np.ndarray, n: int,
                          spec: OrientationSpec, rel_ok: np.ndarray | None = None) -> np.ndarray | None:
-    """The push of :class:`OrientationSpec` for each vehicle (..., n, 2) [m/s, body frame], or None when
-    no guarded triangle is below its engage share (the common case).
+    """The push of :class:`OrientationSpec` for each of ``n`` vehicles (..., n, 2) [m/s, body frame], or None
+    when no guarded triangle is below its engage share (the common case); :func:`auv_formation.kernels.orientation_push`.
 
     rel : (..., H, >=2) relative positions per half-edge [m, body frame]; pairs : (T, 2) the two
     half-edges (same owner) of each guarded triangle; area_star : (T,) desired signed areas [m^2];
-    S_pairs : (n, T) owner of each triangle (sums per vehicle).
+    tri_owner : (T,) the vehicle owning each triangle.
     """
-    a = rel[..., pairs[:, 0], :2]
-    b = rel[..., pairs[:, 1], :2]
-    share = signed_area(a, b) / area_star
-    low = share < spec.engage
-    if rel_ok is not None:
-        low &= rel_ok[..., pairs[:, 0]] & rel_ok[..., pairs[:, 1]]
-    if not np.count_nonzero(low):
+    B, H = rel.shape[:-2], rel.shape[-2]
+    push = np.zeros(B + (n, 2))
+    usable = np.ones(B + (H,), dtype=bool) if rel_ok is None else rel_ok
+    if not kernels.orientation_push(kernels.rows(rel, 2), kernels.rows(usable, 1), pairs, area_star, tri_owner,
+                                    spec.speed, spec.engage, kernels.rows(push, 2)):
         return None
-    # dA/dp_i = 1/2 ((a - b)_y, -(a - b)_x); push along sign(A*) of it, normalised.
-    c = a - b
-    grad = 0.5 * np.stack([c[..., 1], -c[..., 0]], axis=-1) * np.sign(area_star)[:, None]
-    grad /= np.fmax(np.hypot(grad[..., 0], grad[..., 1]), 1e-9)[..., None]
-    size = np.clip((spec.engage - share) / spec.engage, 0.0, 1.0) * spec.speed * low
-    return limit_norm(S_pairs @ (grad * size[..., None]), spec.speed)
+    return push
 
 
 @dataclass(frozen=True)
@@ -550,8 +551,9 @@ def segment_matrix(owner: np.ndarray, n: int) -> np.ndarray:
 
 
 def formation_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.ndarray, rho_lo: np.ndarray,
-                       rho_hi: np.ndarray, k_E: float, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distance law of eq. 10 per vehicle, in each vehicle's body frame.
+                       rho_hi: np.ndarray, k_E: float | np.ndarray, owner: np.ndarray, n: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Distance law of eq. 10 per vehicle, in each vehicle's body frame (:func:`auv_formation.kernels.distance_law`).
 
     ``v_i = k_E sum_{j in N_i} xi_ij E_ij rel_ij / ||rel_ij||`` (vehicle i's rows
     of ``-k_E R^T Xi_E E``, since ``rel_ij = -(p_i - p_j)`` in i's frame).
@@ -566,26 +568,22 @@ def formation_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.nd
         Desired distance and funnel widths of each half-edge's edge [m].
     k_E : float or (H,)
         Gain [m^2/s], one for every half-edge or per half-edge (its owner's).
-    S : (n, H)
-        Owner matrix from :func:`segment_matrix`.
+    owner : (H,) int
+        The vehicle (0..n-1) owning each half-edge.
 
     Returns
     -------
     v_form : (..., n, d) commanded velocity [m/s, body frame]
     e : (..., H) distance errors [m]
     """
-    if rel.shape[-1] == 2:
-        dist = np.hypot(rel[..., 0], rel[..., 1])
-    else:
-        dist = np.sqrt(np.einsum("...i,...i->...", rel, rel))
-    e = dist - d_star
-    E, xi = modulated_distance_error(e, rho_lo, rho_hi)
-    xi *= E
-    xi *= k_E
-    xi /= np.fmax(dist, 1e-9)
-    if rel_ok is not None:
-        xi *= rel_ok
-    return S @ (rel * xi[..., None]), e
+    B, (H, d) = rel.shape[:-2], rel.shape[-2:]
+    v = np.empty(B + (n, d))
+    e = np.empty(B + (H,))
+    usable = np.ones(B + (H,), dtype=bool) if rel_ok is None else rel_ok
+    kernels.distance_law(kernels.rows(rel, 2), kernels.rows(usable, 1), np.asarray(d_star, dtype=float), rho_lo, rho_hi,
+                         np.broadcast_to(np.asarray(k_E, dtype=float), (H,)), np.asarray(owner, dtype=np.intp),
+                         kernels.rows(v, 2), kernels.rows(e, 1))
+    return v, e
 
 
 def gradient_velocity(rel: np.ndarray, rel_ok: np.ndarray | None, d_star: np.ndarray, k_G: float,
@@ -658,54 +656,34 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("...i,...i->...", v, v))
 
 
-def limit_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    """v scaled down (direction kept) to norm <= limit along the last axis."""
-    return v * (limit / np.fmax(_norm(v), limit))[..., None]
-
-
-def velocity_force(v_err: np.ndarray, rho_v: np.ndarray, k_V: float) -> np.ndarray:
-    """Force law of eq. 15, ``tau = -k_V Xi_Ev E_v`` [N] (before the actuator limits)."""
-    Ev, xi = modulated_velocity_error(v_err, rho_v)
-    xi *= Ev
-    xi *= -k_V
-    return xi
-
-
-def saturate(tau: np.ndarray, limits: np.ndarray) -> np.ndarray:
-    """Clamp each axis of ``tau`` to +-limits in place (NaN becomes -limit) and return it."""
-    np.fmax(tau, -limits, out=tau)
-    return np.fmin(tau, limits, out=tau)
-
-
 def yaw_torque(v_d_body: np.ndarray, r: np.ndarray, spec: YawSpec) -> np.ndarray:
-    """Yaw torque aligning the body x axis with the commanded horizontal velocity [N m] (before limits).
+    """Yaw torque aligning the body x axis with the commanded horizontal velocity [N m] (before limits):
+    ``k_psi w atan2(v_y, v_x) - k_r r`` with ``w = min(|v_d| / blend_speed, 1)``
+    (:func:`auv_formation.kernels.yaw_torque`).
 
-    ``k_psi w atan2(v_y, v_x) - k_r r`` with ``w = min(|v_d| / blend_speed, 1)``.
     v_d_body : (..., >=2) commanded velocity [m/s, FRD]; r : (...) yaw rate [rad/s].
     """
-    vx, vy = v_d_body[..., 0], v_d_body[..., 1]
-    weight = np.fmin(np.hypot(vx, vy) * (spec.k_psi / spec.blend_speed), spec.k_psi)
-    weight *= np.arctan2(vy, vx)
-    weight -= spec.k_r * r
-    return weight
+    r = np.asarray(r, dtype=float)
+    tau = np.empty(r.shape)
+    kernels.yaw_torque(v_d_body.reshape((-1, 1, v_d_body.shape[-1])), r.reshape(-1, 1), spec.gains(),
+                       tau.reshape(-1, 1))
+    return tau
 
 
 def depth_pid(depth: np.ndarray, w: np.ndarray, integral: np.ndarray, dt: float, spec: DepthSpec
               ) -> tuple[np.ndarray, np.ndarray]:
-    """Depth PID: heave force [N, FRD, + down] (before limits) and the updated integral of the depth error [m s].
+    """Depth PID: heave force [N, FRD, + down] (before limits) and the updated integral of the depth error [m s]
+    (:func:`auv_formation.kernels.depth_pid`).
 
     Derivative on the measured heave rate ``w`` (no kick on target changes);
     the integral is clamped so its force stays within ``spec.integral_limit``
     (anti-windup).
     """
-    err = spec.target - depth
-    integral = integral + err * dt
-    if spec.k_i > 0:
-        bound = spec.integral_limit / spec.k_i
-        integral = np.fmin(np.fmax(integral, -bound), bound)
-    tau = spec.k_p * err
-    tau += spec.k_i * integral
-    tau -= spec.k_d * w
+    depth = np.asarray(depth, dtype=float)
+    tau = np.empty(depth.shape)
+    integral = np.array(np.broadcast_to(integral, depth.shape), dtype=float)
+    kernels.depth_pid(depth.reshape(-1, 1), np.asarray(w, dtype=float).reshape(-1, 1), integral.reshape(-1, 1), dt,
+                      spec.gains(), tau.reshape(-1, 1), np.ones((depth.size, 1), dtype=bool))
     return tau, integral
 
 
@@ -867,9 +845,21 @@ class FormationController:
         self._orient = None
         """The guarded triangles (:func:`guarded_triangles`), or None."""
         if area_star is not None and spec.orientation.speed > 0 and spec.dims == 2 and self.law.additions:
-            self._orient = guarded_triangles(self.owner, d_star, area_star, spec.orientation, self.n)
+            self._orient = guarded_triangles(self.owner, d_star, area_star, spec.orientation)
         self.k_E = self._distance_gain()
         """The distance-law gain of each half-edge, its owner's (:attr:`Gains.k_E_neighbours`) [m^2/s]."""
+        self._k_E = np.broadcast_to(np.asarray(self.k_E, dtype=float), self.owner.shape).copy()
+        # The kernels' (rows, ...) shapes, and the operands that stand for "all usable" / "none limited".
+        R, H = int(np.prod(self.batch_shape, dtype=int)), len(self.owner)
+        self._rows_H = (R, H)
+        self._rows_n, self._rows_nd, self._rows_n4 = (R, self.n), (R, self.n, d), (R, self.n, 4)
+        self._all_H = np.ones(self._rows_H, dtype=bool)
+        self._all_streams = np.ones(self._rows_n4, dtype=bool)
+        self._no_mask = np.ones(self._rows_n4)
+        self._none_n = np.zeros(self._rows_n, dtype=bool)
+        self._zero_nd = np.zeros(self._rows_nd)
+        self._follower = ~self.leader
+        self._yaw_gains, self._depth_gains = spec.yaw.gains(), spec.depth.gains()
         # The paper's leader tracks p_d(t) on the clock: no pace.
         pace = spec.pace if self.law.additions else dataclasses.replace(spec.pace, enabled=False)
         self.pace = Pace(trajectory, pace, self.batch_shape) if self._li is not None else None
@@ -972,13 +962,21 @@ class FormationController:
         give_up = spec.funnel.give_up_after_s if law.give_up else 0.0
         if give_up > 0.0 and self._any_given_up:
             rel_ok = ~self.given_up if rel_ok is None else rel_ok & ~self.given_up
+        usable = self._all_H if rel_ok is None else rel_ok.reshape(self._rows_H)
+        rel = np.asarray(m.rel, dtype=float)
+        rel = rel.reshape(self._rows_H + rel.shape[-1:])
         if law.prescribed:
-            v_d, e = formation_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, rho_lo, rho_hi, self.k_E, self.S)
+            v_d = np.empty(self.batch_shape + (self.n, d))
+            e = np.empty(self.batch_shape + (len(self.owner),))
+            worst = kernels.distance_law(rel, usable, self.funnel.d_star, rho_lo, rho_hi, self._k_E, self.owner,
+                                         v_d.reshape(self._rows_nd), e.reshape(self._rows_H))
         else:
             v_d, e = gradient_velocity(m.rel[..., :d], rel_ok, self.funnel.d_star, gains.k_G, self.S)
+            worst = float(np.max(np.abs(e), initial=0.0))
+        v_body = v_d.reshape(self._rows_nd)
         if self._any_given_up:
             self._recover(v_d, m, e, rho_lo, rho_hi)
-        if give_up > 0.0 and (self._any_outside or np.count_nonzero(np.abs(e) >= self._narrowest(t))):
+        if give_up > 0.0 and (self._any_outside or worst >= self._narrowest(t)):
             outside = (e <= -rho_lo) | (e >= rho_hi)
             if m.rel_ok is not None:
                 outside &= m.rel_ok
@@ -988,30 +986,28 @@ class FormationController:
             if newly.any():
                 self.given_up |= newly
                 self._any_given_up = True
-        heading = phasor(m.heading)
-        # Terms the vehicle holds in compass axes (north, east; from its own heading only), rotated
-        # into its body frame at once: the followers' learned drift velocity and the leader's tracking.
+        heading = np.asarray(m.heading, dtype=float).reshape(self._rows_n)
+        stream_ok = self._all_streams if health is None else health.stream_ok.reshape(self._rows_n4)
+        # Terms the vehicle holds in compass axes (north, east; from its own heading only), turned into its
+        # body frame at once: the followers' learned drift velocity and feedforward, the leader's tracking.
         compass = None
         k_I, k_F, k_Vi = (gains.k_I, gains.k_F, gains.k_Vi) if law.additions else (0.0, 0.0, 0.0)
         if k_I > 0.0:
             # Followers learn the formation's drift velocity (the leader has p_d_dot); see docs/control.md.
             # Kept in compass axes so it does not turn with the vehicle when it yaws; frozen while the
             # last command saturated (anti-windup) or the velocity is not measured.
-            integ = rotate(v_d, heading)
-            active = self._followers & (~self._saturated & self._following)[..., None]
-            if health is not None:
-                active = active & (health.dvl_ok & health.imu_ok)[..., None]
-            integ *= (k_I * dt) * active
-            integ += self.velocity_integral
-            np.fmax(integ, self._vmin, out=integ)
-            self.velocity_integral = compass = np.fmin(integ, self._vmax, out=integ).copy()
+            compass = np.empty(v_d.shape)
+            kernels.drift_integral(v_body, heading, self._follower, self._saturated.reshape(self._rows_n),
+                                   self._following.reshape(self._rows_n), stream_ok, k_I * dt, spec.limits.max_speed,
+                                   self.velocity_integral.reshape(self._rows_nd), compass.reshape(self._rows_nd))
         if k_F > 0.0 and m.nbr_velocity is not None:
-            # Move with the neighbours: the mean estimated velocity of the usable ones.
-            ok = self.upstream if m.rel_ok is None else m.rel_ok * self.upstream
-            count = ok @ self.S.T
-            mean = (self.S @ (m.nbr_velocity[..., :d] * ok[..., None])) / np.fmax(count, 1.0)[..., None]
-            mean *= k_F * self._followers
-            compass = mean if compass is None else compass + mean
+            # Move with the neighbours: the mean estimated velocity of the usable upstream ones.
+            if compass is None:
+                compass = np.zeros(v_d.shape)
+            nbr_velocity = np.asarray(m.nbr_velocity, dtype=float)
+            kernels.neighbour_mean(nbr_velocity.reshape(self._rows_H + nbr_velocity.shape[-1:]),
+                                   self._all_H if m.rel_ok is None else m.rel_ok.reshape(self._rows_H),
+                                   self.upstream, self.owner, self._follower, k_F, compass.reshape(self._rows_nd))
         li = self._li
         p_d = v_ref = s_ref = None
         if li is not None:
@@ -1023,26 +1019,20 @@ class FormationController:
                 track = track * health.usbl_ok[..., li, None]     # no fix: keep the formation only
             compass[..., li, :] = track
         if compass is not None:
-            v_d += rotate(compass, heading.conj())
+            kernels.add_in_body(compass.reshape(self._rows_nd), heading, v_body)
         if self._orient is not None:
-            push = orientation_velocity(m.rel, *self._orient, spec.orientation, rel_ok)
-            if push is not None:
-                v_d[..., :2] += push
-        speed_limited = False
+            kernels.orientation_push(rel, usable, *self._orient, spec.orientation.speed, spec.orientation.engage, v_body)
+        speed_limited = self._none_n
         if law.additions:
-            vmax = spec.limits.max_speed
-            speed = _norm(v_d)
-            speed_limited = speed > vmax
-            if np.count_nonzero(speed_limited):
-                v_d *= (vmax / np.fmax(speed, vmax))[..., None]
+            speed_limited = np.empty(self._rows_n, dtype=bool)
+            kernels.limit_speed(v_body, spec.limits.max_speed, speed_limited)
         if law.additions and m.contacts is not None and spec.avoidance.radius > 0.0:
             # After the formation's speed limit, so a push away always wins over the formation's pull.
             ok = np.ones(m.contacts.shape[:-1], dtype=bool) if m.contacts_ok is None else m.contacts_ok
             v_d += avoidance_velocity(m.contacts[..., :d], ok, spec.funnel.safety_distance, spec.avoidance)
-            v_d = limit_norm(v_d, spec.limits.max_speed)
-        nu = m.nu
+            kernels.limit_speed(v_body, spec.limits.max_speed, np.empty(self._rows_n, dtype=bool))
+        nu = np.asarray(m.nu, dtype=float)
         v_err = nu[..., :d] - v_d
-        v_law = v_err + self.lag if self.horizon else v_err     # the predicted error (PredictorSpec)
         if self.rho_v0 is None:
             # Paper, step 4: initial velocity errors strictly inside the funnels.
             vf = spec.velocity_funnel
@@ -1051,35 +1041,33 @@ class FormationController:
             self.t_v0 = t
         rho_v = self.velocity_funnel(t)
         tau = np.empty(nu.shape)
-        tau[..., :d] = velocity_force(v_law, rho_v, gains.k_V)
-        if k_I > 0.0 or k_Vi > 0.0:
-            tracking = np.abs(v_law) < self._rho_v_inf       # the integrators learn only from these axes
-        if k_I > 0.0:
-            # (an elementwise and of the axes: a third of the cost of tracking.all(axis=-1) on these sizes)
-            self._following = tracking[..., 0] & tracking[..., 1] if d == 2 else tracking.all(axis=-1)
+        tau_rows = tau.reshape(self._rows_n4)
+        # The predicted error v_err + lag (PredictorSpec) in the force law; the integrators learn only while
+        # it is within the steady-state width on every axis (the vehicle follows its command).
+        kernels.velocity_loop(v_err.reshape(self._rows_nd), self.lag.reshape(self._rows_nd) if self.horizon else
+                              self._zero_nd, rho_v.reshape(self._rows_nd), gains.k_V, self._rho_v_inf, tau_rows,
+                              self._following.reshape(self._rows_n))
         if k_Vi > 0.0:
             # Velocity PI: the integral learns the drag; frozen on saturated axes (anti-windup) and
             # while the velocity is not measured.
             # Conditional integration: only while the error is within the steady-state width, so a large
             # start-up transient does not wind the integral up (it overshoots otherwise).
-            active = (np.abs(tau[..., :d]) < self._limits[:d]) & tracking
+            v_law = v_err + self.lag if self.horizon else v_err
+            active = (np.abs(tau[..., :d]) < self._limits[:d]) & (np.abs(v_law) < self._rho_v_inf)
             if health is not None:
                 active = active & (health.dvl_ok & health.imu_ok)[..., None]
             vi = self.velocity_force_integral - (k_Vi * dt) * v_law * active
             lim = self._limits[:d]
             self.velocity_force_integral = np.fmin(np.fmax(vi, -lim), lim)
             tau[..., :d] += self.velocity_force_integral
+        nu_rows = nu.reshape(self._rows_n4)
         if d == 2:
-            integral = self.depth_integral
-            tau[..., 2], new_integral = depth_pid(m.depth, nu[..., 2], integral, dt, spec.depth)
-            self.depth_integral = new_integral if health is None else np.where(health.depth_ok, new_integral, integral)
-        tau[..., 3] = yaw_torque(v_d, nu[..., 3], spec.yaw)
-        sat = np.abs(tau[..., :2]) >= self._limits2
-        self._saturated = sat[..., 0] | sat[..., 1]
-        self._saturated |= speed_limited
-        saturate(tau, self._limits)
-        if health is not None:
-            tau *= health.axis_mask()
+            kernels.depth_pid(np.asarray(m.depth, dtype=float).reshape(self._rows_n), nu_rows[:, :, 2], self.depth_integral.reshape(self._rows_n),
+                              dt, self._depth_gains, tau_rows[:, :, 2], stream_ok[:, :, 2])
+        kernels.yaw_torque(v_body, nu_rows[:, :, 3], self._yaw_gains, tau_rows[:, :, 3])
+        kernels.limit_commands(tau_rows, self._limits, speed_limited,
+                               self._no_mask if health is None else health.axis_mask().reshape(self._rows_n4),
+                               self._saturated.reshape(self._rows_n))
         if self.horizon:
             self._predict(tau[..., :d], np.abs(nu[..., :d]))
         return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, rel_ok, p_d, v_ref, s_ref)

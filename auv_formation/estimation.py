@@ -94,13 +94,27 @@ class Health:
 
     neighbour_ok: np.ndarray
     """(..., H) bool."""
-    dvl_ok: np.ndarray
-    imu_ok: np.ndarray
-    depth_ok: np.ndarray
-    usbl_ok: np.ndarray
-    """(..., n) bool each."""
+    stream_ok: np.ndarray
+    """(..., n, 4) bool: the DVL, IMU, depth and USBL of each vehicle, in that order."""
     age: dict
     """Stream -> age of its newest sample (..., n|H) [s] (inf if never)."""
+
+    @property
+    def dvl_ok(self) -> np.ndarray:
+        """(..., n) bool."""
+        return self.stream_ok[..., 0]
+
+    @property
+    def imu_ok(self) -> np.ndarray:
+        return self.stream_ok[..., 1]
+
+    @property
+    def depth_ok(self) -> np.ndarray:
+        return self.stream_ok[..., 2]
+
+    @property
+    def usbl_ok(self) -> np.ndarray:
+        return self.stream_ok[..., 3]
 
     def axis_mask(self) -> np.ndarray:
         """(..., n, 4) float: 1 where the command axis may act (the safe command zeroes the others)."""
@@ -346,8 +360,7 @@ class MeasurementConditioner:
         m = Measurements(rel=rel.reshape(B + (H, 3)), nu=nu, depth=self.depth.copy(), heading=heading,
                          position=position.reshape(B + (n, 3)), rel_ok=nb_ok,
                          nbr_velocity=nbr_v.reshape(B + (H, 3)) if s.filter else None)
-        self.health = Health(neighbour_ok=nb_ok, dvl_ok=oks[..., 0], imu_ok=oks[..., 1], depth_ok=oks[..., 2],
-                             usbl_ok=oks[..., 3],
+        self.health = Health(neighbour_ok=nb_ok, stream_ok=oks,
                              age={"neighbour": age_rel, "dvl": ages[..., 0], "imu": ages[..., 1],
                                   "depth": ages[..., 2], "usbl": ages[..., 3]})
         return m, self.health

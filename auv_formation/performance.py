@@ -22,7 +22,7 @@ Modulated velocity error (eq. 16) and its derivative (eq. 17), symmetric funnel 
 
 Sampled-data safety: an error at or beyond its funnel edge would make E
 infinite. Every function here clamps the normalised error to
-``1 - EDGE_MARGIN`` of the funnel, so the outputs stay finite (and large,
+``1 - EDGE_MARGIN`` (:mod:`auv_formation.kernels`) of the funnel, so the outputs stay finite (and large,
 pushing back into the funnel), and returns an ``inside`` mask so the caller
 can report the breach.
 """
@@ -34,10 +34,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv_formation import kernels
 from auv_formation.errors import ConfigError
 
-#: Fraction of a funnel's width at which errors are clamped before the log/artanh.
-EDGE_MARGIN = 1e-3
+
+def _elementwise(kernel, *operands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two outputs of a per-element ``kernel`` over the broadcast ``operands``."""
+    operands = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in operands))
+    shape = operands[0].shape
+    first, second = np.empty(shape), np.empty(shape)
+    kernel(*(a.reshape(-1) for a in operands), first.reshape(-1), second.reshape(-1))
+    return first, second
 
 
 def exponential(t: float | np.ndarray, rho0: float | np.ndarray, rho_inf: float | np.ndarray,
@@ -158,13 +165,7 @@ def modulated_distance_error(e: np.ndarray, rho_lo: np.ndarray, rho_hi: np.ndarr
     ``1 - EDGE_MARGIN`` of the funnel (NaN to its lower edge); use
     :func:`inside_distance_funnel` to report such breaches.
     """
-    keep = 1.0 - EDGE_MARGIN
-    ec = np.fmin(np.fmax(e, -keep * rho_lo), keep * rho_hi)
-    a = rho_lo + ec
-    b = rho_hi - ec
-    E = np.log((a * rho_hi) / (b * rho_lo))
-    xi = (rho_lo + rho_hi) / (a * b)
-    return E, xi
+    return _elementwise(kernels.modulate_distances, e, rho_lo, rho_hi)
 
 
 def inside_distance_funnel(e: np.ndarray, rho_lo: np.ndarray, rho_hi: np.ndarray) -> np.ndarray:
@@ -187,10 +188,4 @@ def modulated_velocity_error(v_err: np.ndarray, rho_v: np.ndarray) -> tuple[np.n
     Clamped like :func:`modulated_distance_error` (NaN to the lower edge);
     breaches are ``abs(v_err) >= rho_v``.
     """
-    keep = 1.0 - EDGE_MARGIN
-    x = np.fmin(np.fmax(v_err / rho_v, -keep), keep)
-    Ev = np.arctanh(x)
-    x *= x
-    np.subtract(1.0, x, out=x)
-    x *= rho_v
-    return Ev, np.reciprocal(x, out=x)
+    return _elementwise(kernels.modulate_velocities, v_err, rho_v)

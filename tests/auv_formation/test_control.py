@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from auv_formation.control import (ControllerSpec, DepthSpec, FormationController, Gains, Limits, Measurements,
-                                   VelocityFunnelSpec, depth_pid, formation_velocity, phasor, rotate, segment_matrix,
-                                   yaw_torque)
+                                   VelocityFunnelSpec, depth_pid, formation_velocity, phasor, rotate, yaw_torque)
 from auv_formation.errors import ConfigError
 from auv_formation.formation import lattice, square
 from auv_formation.performance import DistanceFunnel, modulated_distance_error
@@ -39,7 +38,7 @@ def test_decentralized_law_equals_the_stacked_law_of_eq10():
     v_I = -k_E * f.graph.rigidity_matrix(p).T @ (xi * E)
     # Per vehicle, from its own body-frame measurements only, then rotated to the world for comparison.
     owner, other, row, rel = body_measurements(f, p, psi)
-    v_body, e_h = formation_velocity(rel, None, f.d_star()[row], lo[row], hi[row], k_E, segment_matrix(owner, 5))
+    v_body, e_h = formation_velocity(rel, None, f.d_star()[row], lo[row], hi[row], k_E, owner, 5)
     c, s = np.cos(psi), np.sin(psi)
     v_world = np.stack([c * v_body[:, 0] - s * v_body[:, 1], s * v_body[:, 0] + c * v_body[:, 1]], axis=-1)
     np.testing.assert_allclose(v_world.ravel(), v_I, atol=1e-12)
@@ -338,15 +337,15 @@ def test_the_orientation_push_moves_a_vehicle_back_across_the_line_of_its_two_ne
     f = square(1.0)
     owner, other, row = f.graph.half_edges()
     spec = OrientationSpec()
-    pairs, area_star, S = guarded_triangles(owner, f.d_star()[row], f.pair_areas(owner, other), spec, f.n)
+    pairs, area_star, tri_owner = guarded_triangles(owner, f.d_star()[row], f.pair_areas(owner, other), spec)
     psi = np.zeros(f.n)
-    assert orientation_velocity(fleet_measurements(f, f.q.astype(float), psi).rel, pairs, area_star, S, spec) is None
+    assert orientation_velocity(fleet_measurements(f, f.q.astype(float), psi).rel, pairs, area_star, tri_owner, f.n, spec) is None
     p = f.q.astype(float).copy()
     line = p[2, :2] - p[0, :2]
     foot = p[0, :2] + line * ((p[1, :2] - p[0, :2]) @ line) / (line @ line)
     p[1, :2] = foot + 0.1 * (p[1, :2] - foot)
     m = fleet_measurements(f, p, psi)
-    push = orientation_velocity(m.rel, pairs, area_star, S, spec)
+    push = orientation_velocity(m.rel, pairs, area_star, tri_owner, f.n, spec)
     assert push is not None
     mine = (owner[pairs[:, 0]] == 1)
     tri = pairs[mine]
