@@ -639,17 +639,6 @@ def rotate(v: np.ndarray, e: np.ndarray) -> np.ndarray:
     return out
 
 
-def leader_velocity(p: np.ndarray, p_d: np.ndarray, v_ref: np.ndarray, k_P: float) -> np.ndarray:
-    """Leader tracking term of eq. 10, ``p_d_dot - k_P (p_0 - p_d)`` [m/s, NED axes].
-
-    p, p_d, v_ref : (..., d) [m, m, m/s, NED]. Rotate it into the body frame with :func:`rotate`.
-    """
-    world = p_d - p
-    world *= k_P
-    world += v_ref
-    return world
-
-
 def _norm(v: np.ndarray) -> np.ndarray:
     if v.shape[-1] == 2:
         return np.hypot(v[..., 0], v[..., 1])
@@ -860,6 +849,9 @@ class FormationController:
         self._zero_nd = np.zeros(self._rows_nd)
         self._follower = ~self.leader
         self._yaw_gains, self._depth_gains = spec.yaw.gains(), spec.depth.gains()
+        self._rows_3 = (R, 3)
+        self._no_ref = np.full(self._rows_3, np.nan)
+        self._lead_hs = np.flatnonzero(self._lead_h) if self._lead_h is not None else np.zeros(0, dtype=np.intp)
         # The paper's leader tracks p_d(t) on the clock: no pace.
         pace = spec.pace if self.law.additions else dataclasses.replace(spec.pace, enabled=False)
         self.pace = Pace(trajectory, pace, self.batch_shape) if self._li is not None else None
@@ -1014,10 +1006,8 @@ class FormationController:
             p_d, v_ref, s_ref = self._reference(t, m, e, rel_ok, health)
             if compass is None:
                 compass = np.zeros(v_d.shape)
-            track = leader_velocity(m.position[..., li, :d], p_d[..., None, :d], v_ref[..., None, :d], gains.k_P)
-            if health is not None:
-                track = track * health.usbl_ok[..., li, None]     # no fix: keep the formation only
-            compass[..., li, :] = track
+            kernels.leader_track(self._position(m), p_d.reshape(self._rows_3), v_ref.reshape(self._rows_3), gains.k_P,
+                                 li.start, self._fix_ok(health), compass.reshape(self._rows_nd))
         if compass is not None:
             kernels.add_in_body(compass.reshape(self._rows_nd), heading, v_body)
         if self._orient is not None:
@@ -1083,20 +1073,26 @@ class FormationController:
         ring[slot] = sent
         self._steps += 1
 
+    def _position(self, m: Measurements) -> np.ndarray:
+        """The measured absolute positions as (rows, n, 3) [m, NED] (zeros without a USBL)."""
+        if m.position is None:
+            return np.zeros(self._rows_n + (3,))
+        return np.asarray(m.position, dtype=float).reshape(self._rows_n + (3,))
+
+    def _fix_ok(self, health) -> np.ndarray:
+        """(rows, n) bool: the USBL fix is usable."""
+        return self._all_streams[:, :, 3] if health is None else health.stream_ok.reshape(self._rows_n4)[:, :, 3]
+
     def _reference(self, t: float, m: Measurements, e: np.ndarray, rel_ok: np.ndarray | None, health
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The leader's paced reference (p_d, v_d, reference time) from its own measurements: its largest
-        own |e| / rho_inf and its distance from the last reference (USBL)."""
-        d = self._dims
-        own = np.abs(e[..., self._lead_h])
-        if rel_ok is not None:
-            own = own * rel_ok[..., self._lead_h]
-        ratio = own.max(axis=-1, initial=0.0) / self.spec.funnel.steady_state_error
-        track = np.zeros(self.batch_shape)
-        if self.p_ref is not None:
-            track = _norm(m.position[..., self._li, :d][..., 0, :] - self.p_ref[..., :d])
-            if health is not None:
-                track = track * health.usbl_ok[..., self._li][..., 0]
-        p_d, v_ref, s_ref = self.pace.sample(t, ratio, track)
+        own |e| / rho_inf and its distance from the last reference (USBL); :func:`auv_formation.kernels.pace_inputs`."""
+        inputs = np.empty(self._rows_n[:1] + (2,))
+        kernels.pace_inputs(e.reshape(self._rows_H), self._all_H if rel_ok is None else rel_ok.reshape(self._rows_H),
+                            self._lead_hs, self.spec.funnel.steady_state_error, self._position(m), self._li.start,
+                            self._no_ref if self.p_ref is None else self.p_ref.reshape(self._rows_3), self._fix_ok(health),
+                            self._dims, inputs)
+        B = self.batch_shape
+        p_d, v_ref, s_ref = self.pace.sample(t, inputs[:, 0].reshape(B), inputs[:, 1].reshape(B))
         self.p_ref = p_d
         return p_d, v_ref, s_ref

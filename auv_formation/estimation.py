@@ -59,14 +59,16 @@ STREAMS = tuple(s.name for s in streams.CONDITIONED)
 GRAVITY = 9.80665
 """Standard gravity [m/s^2]; a level accelerometer at rest reads -GRAVITY on its (down) z axis (specific
 force). The one value of g in the project (also the pressure-depth conversion of :mod:`auv_formation.conventions`)."""
+ACCEL_TOLERANCE = 3.0
+"""How far from -GRAVITY an accelerometer's down axis may read and still be used [m/s^2]."""
 ACCEL_HISTORY = 32
 """IMU samples kept to propagate the DVL (1.3 s at 25 Hz: more than any DVL latency plus period)."""
 REASONS = ("non_finite", "out_of_order", "future", "frame", "implausible", "malformed")
 
 
-# Small-array helpers: a controller node runs the conditioner for one vehicle on every message, where
-# NumPy's per-call overhead is the cost (np.clip ~5 us, np.broadcast_to ~7 us, np.roll ~18 us, a bool
-# .sum() ~3 us, against ~1 us for the ufuncs below). Same results, NaN propagating as np.clip does.
+# Small-array helpers of the parts left in NumPy (a sample's stamps, the DVL's propagation), where the
+# per-call overhead is the cost (np.clip ~5 us on these sizes against ~1 us for the ufuncs below). Same
+# results, NaN propagating as np.clip does.
 def _clip(x, lo: float, hi: float | None = None) -> np.ndarray:
     """np.clip(x, lo, hi) for floats (hi None: no upper bound)."""
     x = np.maximum(x, lo)
@@ -82,10 +84,6 @@ def _stamps(stamp, mask) -> np.ndarray:
 
 _NONE = np.empty((0, 0, 0))
 """A kernel operand with nothing in it (a stream held in one array)."""
-
-
-def _count(mask) -> int:
-    return int(np.count_nonzero(mask))
 
 
 @dataclass
@@ -271,15 +269,14 @@ class MeasurementConditioner:
             if not self._imu_everywhere:
                 self._imu_everywhere = bool(np.isfinite(self.t_imu).all())
             if force is not None and self.spec.dvl_imu:
-                f = np.asarray(force, dtype=float)
-                good = ok & np.isfinite(f).all(axis=-1)
+                f = np.array(force, dtype=float)
                 # A level accelerometer reads about -g on its down axis; anything else (e.g. an all-zero
                 # placeholder) would integrate into nonsense: not used, counted.
-                plausible = np.abs(f[..., 2] + GRAVITY) < 3.0          # (NaN: not plausible, and not good)
-                self.rejected["implausible"] += _count(good & ~plausible)
-                good &= plausible
-                if np.count_nonzero(good):
-                    self._accel_pending.append((good, f.copy(), both[..., 0], _stamps(stamp, ok)))
+                good, n_good, n_implausible = kernels.plausible_accelerations(
+                    kernels.rows(ok, 1), f.reshape(self._k_velocity.shape), GRAVITY, ACCEL_TOLERANCE)
+                self.rejected["implausible"] += n_implausible
+                if n_good:
+                    self._accel_pending.append((good.reshape(ok.shape), f, both[..., 0], _stamps(stamp, ok)))
                     self._have_acc = True
 
     def _settle(self) -> None:

@@ -569,3 +569,61 @@ def limit_commands(tau, limits, speed_limited, axis_mask, saturated):
                 val = tau[b, i, k]
                 val = val if val > -limits[k] else -limits[k]
                 tau[b, i, k] = (val if val < limits[k] else limits[k]) * axis_mask[b, i, k]
+
+
+# --------------------------------------------------------------------------- the leader
+@numba.njit(numba.void(_RF2, _RB2, _I1, numba.float64, _RF3, numba.intp, _RF2, _RB2, numba.intp, _CF2),
+            cache=True, nogil=True)
+def pace_inputs(e, usable, own, rho_inf, position, leader, p_ref, fix_ok, dims, out):
+    """What the leader's pace reads (:class:`auv_formation.pace.Pace`), per row into ``out`` (rows, 2): its
+    largest usable own |e| (half-edges ``own``, of ``e`` (rows, H) [m]) over ``rho_inf``, and its distance
+    [m] from its last reference ``p_ref`` (rows, 3) [m, NED; NaN: none yet, distance 0], measured by its
+    USBL (``position`` (rows, n, 3), row ``leader``; 0 while ``fix_ok`` (rows, n) is False)."""
+    for b in range(e.shape[0]):
+        worst = 0.0
+        for h in own:
+            if usable[b, h] and abs(e[b, h]) > worst:
+                worst = abs(e[b, h])
+        out[b, 0] = worst / rho_inf
+        dx = position[b, leader, 0] - p_ref[b, 0]
+        dy = position[b, leader, 1] - p_ref[b, 1]
+        dz = position[b, leader, 2] - p_ref[b, 2] if dims == 3 else 0.0
+        far = _norm(dx, dy, dz, dims)
+        out[b, 1] = far if fix_ok[b, leader] and math.isfinite(far) else 0.0
+
+
+@numba.njit(numba.void(_RF3, _RF2, _RF2, numba.float64, numba.intp, _RB2, _F3), cache=True, nogil=True)
+def leader_track(position, p_d, v_ref, k_P, leader, fix_ok, compass):
+    """The leader's tracking term of eq. 10, ``p_d_dot - k_P (p_0 - p_d)`` [m/s, NED axes], into its row
+    ``leader`` of ``compass`` (rows, n, dims); 0 while its USBL fix is not usable (``fix_ok`` (rows, n)):
+    it keeps the formation. ``position`` (rows, n, 3) [m, NED], reference ``p_d``, ``v_ref`` (rows, 3)."""
+    dims = compass.shape[2]
+    for b in range(compass.shape[0]):
+        ok = fix_ok[b, leader]
+        for k in range(dims):
+            compass[b, leader, k] = ((p_d[b, k] - position[b, leader, k]) * k_P + v_ref[b, k]) if ok else 0.0
+
+
+@numba.njit(numba.types.Tuple((_CB2, numba.intp, numba.intp))(_RB2, _RF3, numba.float64, numba.float64),
+            cache=True, nogil=True)
+def plausible_accelerations(accepted, force, gravity, tolerance):
+    """Rows (rows, n) of an ``accepted`` IMU sample whose specific force ``force`` (rows, n, 3) [m/s^2,
+    FRD] is finite and reads about ``-gravity`` on the down axis (within ``tolerance``; a level
+    accelerometer at rest reads -g): the others would integrate into nonsense. Returns those rows, their
+    number and the number of finite readings refused as implausible."""
+    nr, n = accepted.shape
+    good = np.zeros((nr, n), dtype=np.bool_)
+    n_good = 0
+    n_bad = 0
+    for b in range(nr):
+        for i in range(n):
+            if not accepted[b, i]:
+                continue
+            if not (math.isfinite(force[b, i, 0]) and math.isfinite(force[b, i, 1]) and math.isfinite(force[b, i, 2])):
+                continue
+            if abs(force[b, i, 2] + gravity) < tolerance:
+                good[b, i] = True
+                n_good += 1
+            else:
+                n_bad += 1
+    return good, n_good, n_bad

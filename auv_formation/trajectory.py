@@ -96,7 +96,7 @@ class Trajectory:
         vectorised one. Both evaluate the same formulas (tests/auv_formation/test_trajectory.py compares
         them on every kind).
         """
-        if np.ndim(t) == 0:
+        if isinstance(t, float) or np.ndim(t) == 0:
             return self._sample_point(float(t))
         t = np.asarray(t, dtype=float).reshape(-1)
         s, sd, sdd = self._arclength(t)

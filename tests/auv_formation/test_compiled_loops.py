@@ -88,3 +88,36 @@ def test_the_speed_limit_keeps_the_direction_and_leaves_slower_commands_alone():
     assert kernels.limit_speed(v, 1.0, limited)
     np.testing.assert_allclose(v, [[[0.6, 0.8], [0.3, 0.4]]])
     np.testing.assert_array_equal(limited, [[True, False]])
+
+
+def test_the_leaders_pace_reads_its_own_usable_edges_and_its_distance_from_the_reference_only_with_a_fix():
+    e = np.array([[0.05, -0.3, 0.2, 0.9]])
+    usable = np.array([[True, True, False, True]])
+    own = np.array([0, 1, 2], dtype=np.intp)                             # half-edge 3 is a follower's
+    position = np.array([[[3.0, 4.0, 10.0], [9.0, 9.0, 9.0]]])
+    out = np.empty((1, 2))
+    kernels.pace_inputs(e, usable, own, 0.1, position, 0, np.zeros((1, 3)), np.ones((1, 2), dtype=bool), 2, out)
+    np.testing.assert_allclose(out, [[3.0, 5.0]])                        # |-0.3| / 0.1; 3-4-5
+    kernels.pace_inputs(e, usable, own, 0.1, position, 0, np.full((1, 3), np.nan), np.ones((1, 2), dtype=bool), 2, out)
+    assert out[0, 1] == 0.0                                              # no reference yet
+    kernels.pace_inputs(e, usable, own, 0.1, position, 0, np.zeros((1, 3)), np.zeros((1, 2), dtype=bool), 2, out)
+    assert out[0, 1] == 0.0                                              # no usable fix
+
+
+def test_the_leader_tracks_its_reference_with_a_fix_and_keeps_the_formation_without_one():
+    position = np.array([[[1.0, 2.0, 10.0], [0.0, 0.0, 0.0]]])
+    compass = np.full((1, 2, 2), 7.0)
+    kernels.leader_track(position, np.array([[2.0, 2.0, 10.0]]), np.array([[0.5, 0.0, 0.0]]), 0.4, 0,
+                         np.ones((1, 2), dtype=bool), compass)
+    np.testing.assert_allclose(compass, [[[0.5 + 0.4, 0.0], [7.0, 7.0]]])
+    kernels.leader_track(position, np.array([[2.0, 2.0, 10.0]]), np.array([[0.5, 0.0, 0.0]]), 0.4, 0,
+                         np.zeros((1, 2), dtype=bool), compass)
+    np.testing.assert_array_equal(compass[0, 0], 0.0)
+
+
+def test_accelerometer_readings_far_from_minus_g_or_not_finite_are_not_used():
+    accepted = np.array([[True, True, True, False]])
+    force = np.array([[[0.1, 0.0, -9.8], [0.0, 0.0, 0.0], [np.nan, 0.0, -9.8], [0.0, 0.0, -9.8]]])
+    good, n_good, n_implausible = kernels.plausible_accelerations(accepted, force, 9.80665, 3.0)
+    np.testing.assert_array_equal(good, [[True, False, False, False]])
+    assert (n_good, n_implausible) == (1, 1)                             # the all-zero placeholder
