@@ -4,8 +4,8 @@ sensor model's geometry (numba, machine code).
 Why compiled: on a fleet of a few vehicles the physics and sensor geometry are a few hundred NumPy
 calls per control step of about a microsecond each (one RK4 step of five vehicles: 42 us, almost all
 call overhead); a loop over the fleet's columns in machine code does the same arithmetic in 2 us.
-Only the simulator side uses these: the controller (:mod:`auv_formation`) runs on a vehicle's own
-computer and stays plain NumPy.
+The vehicle's side has its own kernels (:mod:`auv_formation.kernels`: the measurement conditioner and
+the control laws); :func:`fma` is theirs.
 
 Every kernel works on 2-D arrays ``(rows, cols)``: a component per row (the state's layout, see
 :mod:`auv_sim.model`) and one column per vehicle of every batch member (``cols = prod(*B) n``), each
@@ -23,9 +23,8 @@ import math
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba.core import cgutils
-from numba.extending import intrinsic
+
+from auv_formation.kernels import fma
 
 _F1 = numba.float64[::1]
 _F2 = numba.float64[:, ::1]
@@ -42,15 +41,6 @@ def operand(a: np.ndarray, shape: tuple[int, ...], lead: int = 1) -> np.ndarray:
         a = np.array(np.broadcast_to(np.asarray(a, dtype=float), shape), dtype=float, order="C")
     return a.reshape(shape[:lead] + (-1,))
 
-
-@intrinsic
-def fma(typingctx, a, b, c):
-    """``a * b + c`` rounded once (LLVM's ``llvm.fma.f64``)."""
-    def codegen(context, builder, signature, args):
-        d = ir.DoubleType()
-        return builder.call(cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]), "llvm.fma.f64"),
-                            args)
-    return numba.float64(numba.float64, numba.float64, numba.float64), codegen
 
 COEF_ROWS = 11
 """Rows of the plant's coefficient table (:attr:`auv_sim.model.PlantArrays.coef`): M^-1 D_quad (4),
