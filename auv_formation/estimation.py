@@ -186,6 +186,12 @@ class MeasurementConditioner:
         self._k_t_dvl, self._k_heading, self._k_t_imu = k(self.t_dvl, 1), k(self.heading, 1), k(self.t_imu, 1)
         self._k_depth, self._k_t_depth = k(self.depth, 1), k(self.t_depth, 1)
         self._k_position, self._k_t_usbl = k(self.position, 2), k(self.t_usbl, 1)
+        self._k_held = (self._k_t_rel, self._k_rel, self._k_t_imu, self._k_heading, self._k_rate[:, :, 0],
+                        self._k_nu, self._k_t_dvl, self._k_t_depth, self._k_t_usbl, self._k_position)
+        """The held samples as :data:`auv_formation.kernels.HELD`."""
+        self._k_filter = (self._k_dr, self._k_q, self._k_w, self._k_t_update, self._k_compass)
+        """The neighbour filter's state as :data:`auv_formation.kernels.FILTER`."""
+        self._k_gains = (float(spec.alpha), float(spec.beta), float(spec.max_prediction_s))
 
     # -- validation ---------------------------------------------------------
     def _accept(self, mask, values, stamp, now: float, last: np.ndarray, held: np.ndarray,
@@ -239,10 +245,8 @@ class MeasurementConditioner:
         k = kernels.rows
         self._fresh = False
         for accepted, rel_body, stamp in self._pending:
-            done = kernels.track(k(accepted, 1), k(rel_body, 2), k(stamp, 1), self.owner, self._k_heading,
-                                 self._k_rate[:, :, 0], self._k_t_imu, self._k_nu, self._k_dr,
-                                 np.nan if self.t_dr is None else self.t_dr, self._k_q, self._k_w, self._k_t_update,
-                                 self.spec.alpha, self.spec.beta, self.spec.max_prediction_s, self._k_compass)
+            done = kernels.track(k(accepted, 1), k(rel_body, 2), k(stamp, 1), self.owner, self._k_held, self._k_filter,
+                                 np.nan if self.t_dr is None else self.t_dr, self._k_gains)
             # Every row's latest measurement is this one: :meth:`measurements` reuses its compass axes.
             self._fresh = done == accepted.size
         self._pending.clear()
@@ -336,10 +340,8 @@ class MeasurementConditioner:
         if s.filter:
             self._track_neighbours()
         rel, nbr_v, age_rel, nb_ok, heading, position, ages, oks = kernels.read(
-            t, self._timeouts, s.max_prediction_s, s.filter, s.smooth, self._fresh, self.owner, self._k_t_rel,
-            self._k_rel, self._k_t_imu, self._k_heading, self._k_rate[:, :, 0], self._k_nu, self._k_dr,
-            np.nan if self.t_dr is None else self.t_dr, self._k_q, self._k_w, self._k_compass, self._k_t_usbl,
-            self._k_position, self._k_t_dvl, self._k_t_depth)
+            t, self._k_held, self._k_filter, np.nan if self.t_dr is None else self.t_dr, self.owner, self._timeouts,
+            s.max_prediction_s, (bool(s.filter), bool(s.smooth), self._fresh))
         if s.filter:
             self.t_dr = t
         B = self.batch_shape

@@ -35,6 +35,16 @@ _C3 = numba.float64[:, :, ::1]
 _CB2 = numba.boolean[:, ::1]
 _CF2 = numba.float64[:, ::1]
 
+HELD = numba.types.Tuple((_RF2, _RF3, _RF2, _RF2, _RF2, _RF3, _RF2, _RF2, _RF2, _RF3))
+"""The conditioner's held samples, as :func:`read` takes them: per half-edge (rows, H) the latest
+relative position's stamp and value (rows, H, 3); per vehicle (rows, n) the IMU's stamp, heading and
+yaw rate, the DVL's velocity (rows, n, >=3), its stamp, the depth's stamp, the USBL's stamp and
+position (rows, n, 3)."""
+FILTER = numba.types.Tuple((_F3, _F3, _F3, _F2, _C3))
+"""The neighbour filter's state, written in place: the own dead-reckoned position (rows, n, 3), each
+neighbour's estimated position and velocity (rows, H, 3), the stamp of its last update (rows, H), and
+its last fix in compass axes (rows, H, 3)."""
+
 
 @intrinsic
 def fma(typingctx, a, b, c):
@@ -101,22 +111,25 @@ def accept(mask, values, stamp, last, limit, counts, held, held2):
     return ok, n_ok, n_bad
 
 
-@numba.njit(numba.intp(_RB2, _RF3, _RF2, _I1, _RF2, _RF2, _RF2, _RF3, _F3, numba.float64, _F3, _F3, _F2,
-                       numba.float64, numba.float64, numba.float64, _C3), cache=True, nogil=True)
-def track(accepted, rel_body, stamp, owner, heading, rate, t_imu, nu, dr, t_dr, q_est, w_est, t_update,
-          alpha, beta, max_prediction, compass):
+@numba.njit(numba.intp(_RB2, _RF3, _RF2, _I1, HELD, FILTER, numba.float64, numba.types.UniTuple(numba.float64, 3)),
+            cache=True, nogil=True)
+def track(accepted, rel_body, stamp, owner, held, state, t_dr, gains):
     """The alpha-beta update of one relative-position sample, in place
     (:meth:`auv_formation.estimation.MeasurementConditioner._track_neighbours`).
 
-    For each ``accepted`` (rows, H) half-edge whose owner has a heading (finite ``t_imu``): the sample
-    ``rel_body`` [m, owner's body frame at ``stamp``] in compass axes (heading extrapolated with the gyro
-    ``rate`` to the stamp, at most 1 s) into ``compass`` (rows, H, 3); plus the owner's dead-reckoned
-    position ``dr`` (rows, n, 3), moved by its velocity over ground (``nu`` (rows, n, >=3) rotated by
-    its heading) from ``t_dr`` (NaN: not yet) to the stamp, is the neighbour's position q in the
-    dead-reckoning frame. The filter predicts ``q_est`` with ``w_est`` over the time since
-    ``t_update`` (at most ``max_prediction`` s) and corrects by ``alpha`` and ``beta / dt``; a first
-    sample starts it at q, moving like its owner. Returns the number of half-edges updated.
+    For each ``accepted`` (rows, H) half-edge whose owner has a heading (an IMU stamp in ``held``,
+    :data:`HELD`): the sample ``rel_body`` [m, owner's body frame at ``stamp``] in compass axes
+    (heading extrapolated with the gyro to the stamp, at most 1 s) becomes the filter's last fix
+    (``state``, :data:`FILTER`); plus the owner's dead-reckoned position, moved by its velocity over
+    ground (the DVL's velocity turned by its heading) from ``t_dr`` (NaN: not yet) to the stamp, it is
+    the neighbour's position q in the dead-reckoning frame. ``gains`` (alpha, beta, max_prediction):
+    the filter predicts its estimate over the time since its last update (at most max_prediction s)
+    and corrects by alpha and beta / dt; a first sample starts it at q, moving like its owner. Returns
+    the number of half-edges updated.
     """
+    t_imu, heading, rate, nu = held[2], held[3], held[4], held[5]
+    dr, q_est, w_est, t_update, compass = state
+    alpha, beta, max_prediction = gains
     nr, H = accepted.shape
     done = 0
     for b in range(nr):
@@ -177,28 +190,29 @@ depth, usbl)."""
 
 
 @numba.njit(numba.types.Tuple((_C3, _C3, _CF2, _CB2, _CF2, _C3, _C3, _CB2.copy(ndim=3)))(
-    numba.float64, numba.float64[::1], numba.float64, numba.boolean, numba.boolean, numba.boolean, _I1,
-    _RF2, _RF3, _RF2, _RF2, _RF2, _RF3, _F3, numba.float64, _RF3, _RF3, _RF3, _RF2, _RF3, _RF2, _RF2),
-    cache=True, nogil=True)
-def read(t, timeouts, max_prediction, filtered, smooth, fresh, owner, t_rel, rel, t_imu, heading, rate, nu, dr,
-         t_dr, q_est, w_est, compass_fresh, t_usbl, position, t_dvl, t_depth):
-    """The controller's inputs at control time ``t`` [s] from the held samples
+    numba.float64, HELD, FILTER, numba.float64, _I1, numba.float64[::1], numba.float64,
+    numba.types.UniTuple(numba.boolean, 3)), cache=True, nogil=True)
+def read(t, held, state, t_dr, owner, timeouts, max_prediction, mode):
+    """The controller's inputs at control time ``t`` [s] from the ``held`` samples (:data:`HELD`)
     (:meth:`auv_formation.estimation.MeasurementConditioner.measurements`).
 
     ``timeouts`` [s] in the order of :data:`TIMEOUTS`. Per half-edge: a neighbour older than its
     timeout is not usable (its relative position reads 0). Heading now: the held one advanced by the
-    gyro over its age (at most the IMU timeout). With ``filtered``: the own position ``dr`` (rows, n, 3)
-    is dead-reckoned from ``t_dr`` (NaN: not yet) to ``t`` in place, and each neighbour's latest
-    measurement is moved to compass axes (``compass_fresh`` if ``fresh``: the last tracked sample
-    renewed every row; else ``rel`` turned by the heading at its stamp), advanced by the estimated
-    relative velocity over its age (at most ``max_prediction``), and turned into today's body frame;
-    with ``smooth`` the filter's position estimate is used instead. The leader's USBL position is
-    dead-reckoned with the DVL over its age.
+    gyro over its age (at most the IMU timeout). ``mode`` (filtered, smooth, fresh): with filtered, the
+    own dead-reckoned position of the filter's ``state`` (:data:`FILTER`) is moved from ``t_dr`` (NaN:
+    not yet) to ``t`` in place, and each neighbour's latest measurement is moved to compass axes (the
+    filter's last fix if fresh: the last tracked sample renewed every row; else the held one turned by
+    the heading at its stamp), advanced by the estimated relative velocity over its age (at most
+    ``max_prediction``), and turned into today's body frame; with smooth the filter's position
+    estimate is used instead. The leader's USBL position is dead-reckoned with the DVL over its age.
 
     Returns rel (rows, H, 3) [m, body frame], neighbour velocity (rows, H, 3) [m/s, compass axes; 0 if
     not usable], neighbour ages and usability (rows, H), heading now (rows, n) [rad], position (rows, n,
     3) [m, NED], and per vehicle the ages and usability of dvl, imu, depth, usbl (rows, n, 4).
     """
+    t_rel, rel, t_imu, heading, rate, nu, t_dvl, t_depth, t_usbl, position = held
+    dr, q_est, w_est, _, compass_fresh = state
+    filtered, smooth, fresh = mode
     nr, H = t_rel.shape
     n = t_imu.shape[1]
     rel_out = np.zeros((nr, H, 3))
