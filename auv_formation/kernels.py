@@ -1,12 +1,17 @@
-"""Compiled loops of the vehicle's per-step work (numba, machine code): the measurement conditioner's
-validation, neighbour tracking and read-out.
+"""Compiled loops of the vehicle's per-step work (numba, machine code): the measurement conditioner
+(validation and holding of every stream, the neighbour filter, the read-out) and the control laws (the
+distance and velocity laws with their modulated errors, the integrators and feedforward, the
+orientation guard, the speed limit, depth, yaw, the command limits, the leader's pace inputs and
+tracking term).
 
 Why compiled: on the handful of vehicles and half-edges a controller serves, each NumPy call costs
-about a microsecond whatever its size, and a conditioner step was a few dozen of them (about 130 us a
-step for the paper's fleet, a third of the whole simulation loop). A loop over the rows in machine code
-does the same arithmetic in a few microseconds. The same functions serve a vehicle's controller node,
-the batch studies and the tests (one implementation); the node pays numba's import (about 65 MB and a
-fraction of a second, the compiled code read back from numba's cache in ``__pycache__``).
+about a microsecond whatever its size, and the conditioner and the law were some 250 of them a step
+(about 280 of the ~370 us of the paper fleet's study step). A loop over the rows in machine code does
+the same arithmetic in a few microseconds. The same functions serve a vehicle's controller node, the
+batch studies and the tests (one implementation); the node pays numba's import (171 MB resident and
+0.9 s to import the node, against 57 MB and 0.3 s without it; the compiled code is read back from
+numba's cache in ``__pycache__``). The transcendental functions are libm's (``math.log``, ``atanh``,
+``atan2``), which differ from NumPy's vectorised loops in the last bit for some arguments.
 
 Layout: every operand is ``(rows, R)`` or ``(rows, R, C)``: the leading batch axes flattened into
 ``rows`` (1 without a batch), then vehicles (R = n) or half-edges (R = H), then components. Views of
