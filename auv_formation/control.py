@@ -815,16 +815,12 @@ class FormationController:
         self._dims = d
         lim = spec.limits
         self._limits = np.array([*lim.max_force, lim.max_torque], dtype=float)
-        self._limits2 = self._limits[:2].copy()
         self._rho_v_inf = np.asarray(spec.velocity_funnel.rho_inf[:d], dtype=float)
-        self._vmax = np.full(self.batch_shape + (self.n, d), lim.max_speed)
-        self._vmin = -self._vmax
         self._leader_idx = np.flatnonzero(self.leader)
         if self._leader_idx.size > 1:
             raise ConfigError(f"leader: exactly one vehicle leads, got {self._leader_idx.tolist()}")
         # A slice keeps the leader's rows views (no fancy-index copies in the hot path).
         self._li = slice(int(self._leader_idx[0]), int(self._leader_idx[0]) + 1) if self._leader_idx.size else None
-        self._followers = ~self.leader[:, None]
         self._lead_h = (self.owner == self._leader_idx[0]) if self._leader_idx.size else None
         """The leader's own half-edges (its pace reads their errors)."""
         self.law = LAWS[spec.law]

@@ -184,7 +184,8 @@ class MeasurementConditioner:
         self._k_dr, self._k_nu = k(self.dr, 2), k(self.nu, 2)
         self._k_velocity, self._k_rate = self._k_nu[:, :, :3], self._k_nu[:, :, 3:]
         self._k_t_dvl, self._k_heading, self._k_t_imu = k(self.t_dvl, 1), k(self.heading, 1), k(self.t_imu, 1)
-        self._k_depth, self._k_t_depth = k(self.depth, 1), k(self.t_depth, 1)
+        self._k_heading3 = self._k_heading[:, :, None]
+        self._k_depth, self._k_t_depth = k(self.depth, 1)[:, :, None], k(self.t_depth, 1)
         self._k_position, self._k_t_usbl = k(self.position, 2), k(self.t_usbl, 1)
         self._k_held = (self._k_t_rel, self._k_rel, self._k_t_imu, self._k_heading, self._k_rate[:, :, 0],
                         self._k_nu, self._k_t_dvl, self._k_t_depth, self._k_t_usbl, self._k_position)
@@ -268,7 +269,7 @@ class MeasurementConditioner:
         both = np.empty(heading.shape + (2,))
         both[..., 0] = heading
         both[..., 1] = yaw_rate
-        ok, n_ok = self._accept(mask, both, stamp, now, self._k_t_imu, self._k_heading[:, :, None], self._k_rate)
+        ok, n_ok = self._accept(mask, both, stamp, now, self._k_t_imu, self._k_heading3, self._k_rate)
         if n_ok:
             if not self._imu_everywhere:
                 self._imu_everywhere = bool(np.isfinite(self.t_imu).all())
@@ -321,7 +322,7 @@ class MeasurementConditioner:
 
     def submit_depth(self, mask, depth, stamp, now: float) -> None:
         """Depth (..., n) [m] at ``stamp`` [s]."""
-        self._accept(mask, depth, stamp, now, self._k_t_depth, self._k_depth[:, :, None])
+        self._accept(mask, depth, stamp, now, self._k_t_depth, self._k_depth)
 
     def submit_usbl(self, mask, position, stamp, now: float) -> None:
         """Absolute position (..., n, 3) [m, NED] at ``stamp`` [s]."""
@@ -360,6 +361,6 @@ class MeasurementConditioner:
                          position=position.reshape(B + (n, 3)), rel_ok=nb_ok,
                          nbr_velocity=nbr_v.reshape(B + (H, 3)) if s.filter else None)
         self.health = Health(neighbour_ok=nb_ok, stream_ok=oks,
-                             age={"neighbour": age_rel, "dvl": ages[..., 0], "imu": ages[..., 1],
-                                  "depth": ages[..., 2], "usbl": ages[..., 3]})
+                             age={"neighbour": age_rel,
+                                  **{name: ages[..., k] for k, name in enumerate(kernels.TIMEOUTS[1:])}})
         return m, self.health

@@ -61,6 +61,25 @@ def fma(typingctx, a, b, c):
     return numba.float64(numba.float64, numba.float64, numba.float64), codegen
 
 
+_PAIR = numba.types.UniTuple(numba.float64, 2)
+
+
+@numba.njit(_PAIR(numba.float64, numba.float64, numba.float64, numba.float64), cache=True, nogil=True)
+def turn(x, y, c, s):
+    """(x, y) turned by the angle whose cosine and sine are ``c``, ``s`` (``R(psi) (x, y)``; with ``-s``
+    the inverse), each component rounded once: the numbers of NumPy's complex product ``(x + iy) (c +
+    is)`` on hardware with FMA."""
+    return fma(x, c, -(y * s)), fma(x, s, y * c)
+
+
+@numba.njit(numba.float64(numba.float64, numba.float64, numba.float64, numba.float64), cache=True, nogil=True)
+def heading_at(psi, rate, t_psi, stamp):
+    """The heading ``psi`` [rad] measured at ``t_psi`` [s] extrapolated with the gyro's ``rate`` [rad/s]
+    to ``stamp`` [s], at most 1 s either way (as it is without a measured heading: ``t_psi`` not finite)."""
+    gap = stamp - t_psi if math.isfinite(t_psi) else 0.0
+    return psi + rate * min(max(gap, -1.0), 1.0)
+
+
 def rows(a: np.ndarray, trailing: int) -> np.ndarray:
     """Array ``a`` with its leading (batch) axes flattened into one, ``(rows, *a.shape[-trailing:])``
     (trailing >= 1); a view when the strides allow it."""
@@ -144,23 +163,13 @@ def track(accepted, rel_body, stamp, owner, held, state, t_dr, gains):
                 continue
             done += 1
             s = stamp[b, h]
-            psi = heading[b, o] + rate[b, o] * min(max(s - t_imu[b, o], -1.0), 1.0)
-            c = math.cos(psi)
-            sn = math.sin(psi)
-            x = rel_body[b, h, 0]
-            y = rel_body[b, h, 1]
-            z0 = fma(x, c, -(y * sn))
-            z1 = fma(x, sn, y * c)
+            psi = heading_at(heading[b, o], rate[b, o], t_imu[b, o], s)
+            z0, z1 = turn(rel_body[b, h, 0], rel_body[b, h, 1], math.cos(psi), math.sin(psi))
             z2 = rel_body[b, h, 2]
             compass[b, h, 0] = z0
             compass[b, h, 1] = z1
             compass[b, h, 2] = z2
-            co = math.cos(heading[b, o])
-            so = math.sin(heading[b, o])
-            v0 = nu[b, o, 0]
-            v1 = nu[b, o, 1]
-            own0 = fma(v0, co, -(v1 * so))
-            own1 = fma(v0, so, v1 * co)
+            own0, own1 = turn(nu[b, o, 0], nu[b, o, 1], math.cos(heading[b, o]), math.sin(heading[b, o]))
             own2 = nu[b, o, 2]
             lag = s - t_dr if math.isfinite(t_dr) else 0.0
             q0 = z0 + dr[b, o, 0] + own0 * lag
@@ -234,8 +243,7 @@ def read(t, held, state, t_dr, owner, timeouts, max_prediction, mode):
         for i in range(n):
             a_imu = t - t_imu[b, i]
             imu_ok = a_imu <= timeouts[2]
-            held = min(max(a_imu if imu_ok else 0.0, 0.0), timeouts[2])
-            p = heading[b, i] + rate[b, i] * held
+            p = heading[b, i] + rate[b, i] * min(max(a_imu if imu_ok else 0.0, 0.0), timeouts[2])
             psi[b, i] = p
             c = math.cos(p)
             s = math.sin(p)
@@ -259,9 +267,11 @@ def read(t, held, state, t_dr, owner, timeouts, max_prediction, mode):
                 for k in range(3):
                     pos[b, i, k] = position[b, i, k]
             if filtered:
-                own[b, i, 0] = o0 = fma(v0, c, -(v1 * s))
-                own[b, i, 1] = o1 = fma(v0, s, v1 * c)
-                own[b, i, 2] = o2 = nu[b, i, 2]
+                o0, o1 = turn(v0, v1, c, s)
+                o2 = nu[b, i, 2]
+                own[b, i, 0] = o0
+                own[b, i, 1] = o1
+                own[b, i, 2] = o2
                 if math.isfinite(t_dr):
                     dr[b, i, 0] = dr[b, i, 0] + o0 * lead_dt
                     dr[b, i, 1] = dr[b, i, 1] + o1 * lead_dt
@@ -289,20 +299,13 @@ def read(t, held, state, t_dr, owner, timeouts, max_prediction, mode):
                     y = compass_fresh[b, h, 1]
                     z = compass_fresh[b, h, 2]
                 else:
-                    gap = t_rel[b, h] - t_imu[b, o] if math.isfinite(t_imu[b, o]) else 0.0
-                    p = heading[b, o] + rate[b, o] * min(max(gap, -1.0), 1.0)
-                    c = math.cos(p)
-                    s = math.sin(p)
-                    x = fma(rel[b, h, 0], c, -(rel[b, h, 1] * s))
-                    y = fma(rel[b, h, 0], s, rel[b, h, 1] * c)
+                    p = heading_at(heading[b, o], rate[b, o], t_imu[b, o], t_rel[b, h])
+                    x, y = turn(rel[b, h, 0], rel[b, h, 1], math.cos(p), math.sin(p))
                     z = rel[b, h, 2]
                 x = x + (w_est[b, h, 0] - own[b, o, 0]) * age
                 y = y + (w_est[b, h, 1] - own[b, o, 1]) * age
                 z = z + (w_est[b, h, 2] - own[b, o, 2]) * age
-            c = math.cos(psi[b, o])
-            s = math.sin(psi[b, o])
-            rel_out[b, h, 0] = fma(x, c, y * s)
-            rel_out[b, h, 1] = fma(x, -s, y * c)
+            rel_out[b, h, 0], rel_out[b, h, 1] = turn(x, y, math.cos(psi[b, o]), -math.sin(psi[b, o]))
             rel_out[b, h, 2] = z
             for k in range(3):
                 nbr_v[b, h, k] = w_est[b, h, k]
@@ -314,8 +317,6 @@ _RF1 = numba.types.Array(numba.float64, 1, "A", readonly=True)
 _RB1 = numba.types.Array(numba.boolean, 1, "A", readonly=True)
 _RB3 = numba.types.Array(numba.boolean, 3, "A", readonly=True)
 _RI2 = numba.types.Array(numba.intp, 2, "A", readonly=True)
-_PAIR = numba.types.UniTuple(numba.float64, 2)
-
 EDGE_MARGIN = 1e-3
 """Errors at or beyond a funnel's edge are clamped to ``1 - EDGE_MARGIN`` of it before modulation,
 so E and xi stay finite (the breach itself is reported, see :mod:`auv_formation.performance`)."""
@@ -407,11 +408,8 @@ def drift_integral(v_d, heading, follower, saturated, following, stream_ok, gain
         for i in range(n):
             learns = follower[i] and not saturated[b, i] and following[b, i] and stream_ok[b, i, 0] and stream_ok[b, i, 1]
             g = gain if learns else 0.0
-            c = math.cos(heading[b, i])
-            s = math.sin(heading[b, i])
-            x = v_d[b, i, 0]
-            y = v_d[b, i, 1]
-            turned = (fma(x, c, -(y * s)), fma(x, s, y * c), v_d[b, i, 2] if dims == 3 else 0.0)
+            x, y = turn(v_d[b, i, 0], v_d[b, i, 1], math.cos(heading[b, i]), math.sin(heading[b, i]))
+            turned = (x, y, v_d[b, i, 2] if dims == 3 else 0.0)
             for k in range(dims):
                 val = turned[k] * g + integral[b, i, k]
                 val = val if val > -limit else -limit
@@ -452,12 +450,9 @@ def add_in_body(compass, heading, v):
     nr, n, dims = v.shape
     for b in range(nr):
         for i in range(n):
-            c = math.cos(heading[b, i])
-            s = math.sin(heading[b, i])
-            x = compass[b, i, 0]
-            y = compass[b, i, 1]
-            v[b, i, 0] += fma(x, c, y * s)
-            v[b, i, 1] += fma(x, -s, y * c)
+            x, y = turn(compass[b, i, 0], compass[b, i, 1], math.cos(heading[b, i]), -math.sin(heading[b, i]))
+            v[b, i, 0] += x
+            v[b, i, 1] += y
             if dims == 3:
                 v[b, i, 2] += compass[b, i, 2]
 

@@ -5,13 +5,13 @@ Why compiled: on a fleet of a few vehicles the physics and sensor geometry are a
 calls per control step of about a microsecond each (one RK4 step of five vehicles: 42 us, almost all
 call overhead); a loop over the fleet's columns in machine code does the same arithmetic in 2 us.
 The vehicle's side has its own kernels (:mod:`auv_formation.kernels`: the measurement conditioner and
-the control laws); :func:`fma` is theirs.
+the control laws); :func:`~auv_formation.kernels.turn`, a rotation rounded once per component, is theirs.
 
 Every kernel works on 2-D arrays ``(rows, cols)``: a component per row (the state's layout, see
 :mod:`auv_sim.model`) and one column per vehicle of every batch member (``cols = prod(*B) n``), each
 C-contiguous float64; :func:`operand` makes one of a fleet-shaped array (a view when it can).
 The operations are IEEE double arithmetic in the order written (no fast-math; a fused multiply-add only
-where :func:`fma` is written), so a kernel's result does not depend on how many vehicles share a call.
+in :func:`~auv_formation.kernels.turn`), so a kernel's result does not depend on how many vehicles share a call.
 
 The signatures are given, so each kernel is compiled once when this module is first imported and read
 back from numba's cache (``__pycache__``) afterwards.
@@ -24,7 +24,7 @@ import math
 import numba
 import numpy as np
 
-from auv_formation.kernels import fma
+from auv_formation.kernels import turn
 
 _F1 = numba.float64[::1]
 _F2 = numba.float64[:, ::1]
@@ -113,8 +113,9 @@ def sense(x, water, first, second, n, sensing_range, d_all, nu, rel, ok):
         s = sin[i] = math.sin(x[3, i])
         for j in range(4):
             nu[j, i] = x[4 + j, i]
-        nu[0, i] += fma(water[0, i], c, water[1, i] * s)
-        nu[1, i] += fma(water[0, i], -s, water[1, i] * c)
+        wx, wy = turn(water[0, i], water[1, i], c, -s)
+        nu[0, i] += wx
+        nu[1, i] += wy
     for r in range(d_all.shape[0]):
         base = r * n
         for k in range(first.size):
@@ -131,8 +132,7 @@ def sense(x, water, first, second, n, sensing_range, d_all, nu, rel, ok):
                 if seen:
                     c = cos[a]                               # (the owner's heading)
                     s = sin[a]
-                    rel[r, k, 0] = fma(dx, c, dy * s)
-                    rel[r, k, 1] = fma(dx, -s, dy * c)
+                    rel[r, k, 0], rel[r, k, 1] = turn(dx, dy, c, -s)
                     rel[r, k, 2] = dz
                 else:
                     rel[r, k, 0] = 0.0
