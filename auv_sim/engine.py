@@ -28,7 +28,7 @@ from auv_sim.metrics import RunRecord, check_spec, pair_index
 from auv_sim.model import ground_velocity
 from auv_sim.plant import FleetPlant
 from auv_sim.scenario import Scenario
-from auv_sim.sensors import SensorSuite, feed
+from auv_sim.sensors import feed
 
 
 @dataclass
@@ -153,10 +153,6 @@ class Simulation:
                                               area_star=sc.formation.guarded_areas(self.owner, self.other))
         self.ideal = sc.sensors.ideal and not sc.controller.measurements.filter
         if not self.ideal:
-            if self.fleet.suite is None:        # ideal sensors, filtered measurements: the suite delivers as is
-                self.fleet.suite = SensorSuite(sc.sensors, self.fleet.sensors, n, sc.control_period,
-                                               [np.random.default_rng(s + 3) for s in self.fleet.seeds] if B else
-                                               np.random.default_rng(self.fleet.seeds[0] + 3), batch_shape=B)
             self.conditioner = MeasurementConditioner(sc.controller.conditioner(), n, self.owner, batch_shape=B)
 
     @property
@@ -186,7 +182,7 @@ class Simulation:
                 m, _ = fleet.measure()
                 health = None
             else:
-                deliveries, _ = fleet.sample()
+                deliveries, _ = fleet.deliveries()
                 feed(self.conditioner, deliveries, t)
                 m, health = self.conditioner.measurements(t)
             if avoid_radius:

@@ -3,8 +3,9 @@
 A :class:`FleetPlant` holds a fleet's state (or a batch of independent fleets': Monte Carlo), its water,
 its thrusters (limits, scripted faults) and its sensors, all seeded from the scenario; per control step:
 
-* :meth:`FleetPlant.measure` (ideal sensors) or :meth:`FleetPlant.sample` (noise, bias, latency, rate,
-  dropout) give what the vehicles' sensors read now;
+* :meth:`FleetPlant.measure` (ideal sensors, straight to the controllers) or :meth:`FleetPlant.deliveries`
+  (every stream's samples, for a measurement conditioner: ideal, or with :meth:`FleetPlant.sample`'s
+  noise, bias, latency, rate and dropout) give what the vehicles' sensors read now;
 * :meth:`FleetPlant.actuate` turns commanded wrenches into what the thrusters deliver (saturated, zero
   for dead thrusters or an idle vehicle, ``thrusters.latency_s`` late);
 * :meth:`FleetPlant.advance` integrates one control period with fixed-step RK4 (zero-order hold), in
@@ -25,9 +26,9 @@ import numpy as np
 
 from auv_formation.control import Measurements
 from auv_sim.current import OceanCurrent
-from auv_sim.model import LBV150Params, PlantArrays, integrate, relative_velocity
+from auv_sim.model import LBV150Params, PlantArrays, ground_velocity, integrate, relative_velocity
 from auv_sim.scenario import Scenario
-from auv_sim.sensors import Delivery, SensorModel, SensorSuite, specific_force
+from auv_sim.sensors import Delivery, SensorModel, SensorSuite, components_last, specific_force
 
 
 class FleetPlant:
@@ -89,6 +90,7 @@ class FleetPlant:
         self._pending: deque[tuple[int, np.ndarray]] = deque()
         """Commanded input accelerations that do not act yet, with the step they act from."""
         self._last_due = 0
+        self._every: np.ndarray | None = None
 
     # -- water ---------------------------------------------------------------
     @property
@@ -132,17 +134,28 @@ class FleetPlant:
         """Every stream's samples delivered now, keyed by stream name (:mod:`auv_formation.streams`), and
         the true neighbour distances. Ideal sensors deliver every sample at once, stamped now; realistic
         ones are :meth:`sample`'s. Values per row: neighbour (3) relative position, dvl (3) velocity over
-        ground, imu (5) heading, yaw rate and specific force, depth (1), usbl (3) position."""
+        ground, imu (5) heading, yaw rate and specific force, depth (1), usbl (3) position. Ideal values may
+        be views of the state now (read them before the next :meth:`advance`, as the nodes and the study do).
+
+        The in-process study and the simulator node both take their samples here, so a lockstep run and a
+        study of the same scenario see the same numbers."""
         force = self.specific_force()
         if self.suite is not None:
             return self.sample(force)
         m, dist = self.measure()
         rows = self.B + (self.n,)
-        every = np.ones(rows, dtype=bool)
+        every = self._every
+        if every is None or every.shape != rows:
+            every = self._every = np.ones(rows, dtype=bool)
+            every.flags.writeable = False
         now = np.full(rows, self.t)
-        imu = np.concatenate([np.stack([m.heading, m.nu[..., 3]], axis=-1), np.moveaxis(force, 0, -1)], axis=-1)
+        imu = np.empty(rows + (5,))
+        imu[..., 0] = m.heading
+        imu[..., 1] = self.x[7]
+        imu[..., 2:] = components_last(force)
+        dvl = components_last(ground_velocity(self.x, self.water())[:3])
         return {"neighbour": Delivery(m.rel_ok, m.rel, np.full(m.rel_ok.shape, self.t)),
-                "dvl": Delivery(every, m.nu[..., :3], now), "imu": Delivery(every, imu, now),
+                "dvl": Delivery(every, dvl, now), "imu": Delivery(every, imu, now),
                 "depth": Delivery(every, m.depth, now), "usbl": Delivery(every, m.position, now)}, dist
 
     def contacts(self, radius: float, needed_within: float | None = None):

@@ -29,13 +29,13 @@ from auv_sim import kernels
 from auv_sim.model import PSI, ground_velocity
 
 
-def _last(a: np.ndarray) -> np.ndarray:
+def components_last(a: np.ndarray) -> np.ndarray:
     """Move the leading (component) axis last (a view; np.moveaxis costs ~5 us a call in its checks)."""
     return a.T if a.ndim == 2 else a.transpose(tuple(range(1, a.ndim)) + (0,))
 
 
-def _first(a: np.ndarray) -> np.ndarray:
-    """Move the last (component) axis first: the inverse of :func:`_last`."""
+def components_first(a: np.ndarray) -> np.ndarray:
+    """Move the last (component) axis first: the inverse of :func:`components_last`."""
     return a.T if a.ndim == 2 else a.transpose((a.ndim - 1,) + tuple(range(a.ndim - 1)))
 
 
@@ -72,7 +72,7 @@ class SensorModel:
             self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp).reshape(n, n - 1)
         if needed_within is not None and not kernels.any_pair_within(kernels.operand(x, x.shape), n, needed_within):
             return None, None
-        p = _last(x[0:3])                                               # (*B, n, 3)
+        p = components_last(x[0:3])                                               # (*B, n, 3)
         dp = p[..., self._others, :] - p[..., :, None, :]               # (*B, n, n-1, 3)
         c = np.cos(x[PSI])[..., None]
         s = np.sin(x[PSI])[..., None]
@@ -100,7 +100,7 @@ class SensorModel:
         self.pair_distances = d_all
         dist = d_all[..., :self.H]
         p = x[0:3]
-        m = Measurements(rel=rel, nu=_last(nu), depth=x[2], heading=x[3], position=_last(p), rel_ok=ok)
+        m = Measurements(rel=rel, nu=components_last(nu), depth=x[2], heading=x[3], position=components_last(p), rel_ok=ok)
         return m, dist
 
 
@@ -149,7 +149,8 @@ class SensorsSpec:
 
     @property
     def ideal(self) -> bool:
-        return all(getattr(self, s.section).ideal for s in streams.CONDITIONED) and self.yaw_rate_noise == 0
+        return (all(getattr(self, s.section).ideal for s in streams.CONDITIONED) and self.yaw_rate_noise == 0
+                and self.accel_noise == 0)
 
 
 @dataclass
@@ -283,7 +284,7 @@ class SensorSuite:
         h1 = hist[(j1, *idx)]
         x = h0 + (h1 - h0) * w[..., None]
         x[..., 3] = h0[..., 3] + np.angle(np.exp(1j * (h1[..., 3] - h0[..., 3]))) * w   # heading: shortest arc
-        x = _first(x)
+        x = components_first(x)
         if with_accel:
             return x[:8], x[8:10], x[10:]
         return x[:8], x[8:10]
@@ -293,9 +294,9 @@ class SensorSuite:
         self._head = (self._head + 1) % self.HISTORY
         self._filled = min(self._filled + 1, self.HISTORY)
         row = self._hist[self._head]
-        row[..., :8] = _last(x)
-        row[..., 8:10] = _last(np.asarray(water, dtype=float))
-        row[..., 10:] = _last(np.asarray(force, dtype=float))
+        row[..., :8] = components_last(x)
+        row[..., 8:10] = components_last(np.asarray(water, dtype=float))
+        row[..., 10:] = components_last(np.asarray(force, dtype=float))
         self._hist[self._head + self.HISTORY] = row
         self._hist_t[self._head] = self._hist_t[self._head + self.HISTORY] = t
 
@@ -365,7 +366,7 @@ class SensorSuite:
             else:
                 xv, wv = (x, water) if self._ideal(name) else self._state_at(s)
             if name == "dvl":
-                v = _last(ground_velocity(xv, wv)[:3])
+                v = components_last(ground_velocity(xv, wv)[:3])
                 if st.noise:
                     v = v + rng.normal("dvl", st.noise, v.shape)
                 out[name] = Delivery(mask, v + self._bias[name], s)
@@ -374,7 +375,7 @@ class SensorSuite:
                 if st.bias:
                     psi = psi + np.radians(self._bias[name][..., 0])
                 r = xv[7] + (np.radians(rng.normal("imu.yaw_rate", sp.yaw_rate_noise, xv[7].shape)) if sp.yaw_rate_noise else 0.0)
-                f = _last(fv)
+                f = components_last(fv)
                 if sp.accel_noise:
                     f = f + rng.normal("imu.accel", sp.accel_noise, f.shape)
                 imu = np.empty(n_shape + (5,))
@@ -386,7 +387,7 @@ class SensorSuite:
                 d = xv[2] + (rng.normal("depth", st.noise, xv[2].shape) if st.noise else 0.0)
                 out[name] = Delivery(mask, d + (self._bias[name][..., 0] if st.bias else 0.0), s)
             else:
-                p = _last(xv[0:3])
+                p = components_last(xv[0:3])
                 if st.noise:
                     p = p + rng.normal("usbl", st.noise, p.shape)
                 out[name] = Delivery(mask, p + self._bias[name], s)

@@ -6,6 +6,7 @@ import pytest
 from auv_formation.errors import ConfigError
 from auv_sim.plant import FleetPlant
 from auv_sim.scenario import load_scenario
+from auv_sim.sensors import SensorSuite
 
 
 def test_a_thruster_latency_holds_each_command_back_by_whole_control_periods():
@@ -57,3 +58,41 @@ def test_a_jittered_share_of_commands_acts_up_to_jitter_later_and_never_out_of_o
     assert lag.min() == 0 and lag.max() <= 3
     assert 0.3 < np.mean(lag > 0) < 0.8
     assert np.mean(lag == 3) > 0.05
+
+
+def _advanced(sc, steps: int = 30) -> FleetPlant:
+    """A fleet of ``sc`` moved off its start by ``steps`` control periods of a steady push."""
+    fleet = FleetPlant(sc)
+    fleet.prepare(steps + 1)
+    for _ in range(steps):
+        fleet.actuate(np.array([[8.0], [3.0], [1.0], [0.5]]) * np.ones((4, sc.n)))
+        fleet.advance()
+    return fleet
+
+
+def test_ideal_deliveries_are_what_a_sensor_suite_of_ideal_streams_delivers():
+    # The study and the simulator node take ideal samples from FleetPlant.deliveries, the realistic ones
+    # from the SensorSuite: with every stream ideal the two must be the same numbers.
+    sc = load_scenario(None)
+    fleet = _advanced(sc)
+    assert fleet.suite is None
+    ideal, dist = fleet.deliveries()
+    suite = SensorSuite(sc.sensors, fleet.sensors, sc.n, sc.control_period, np.random.default_rng(0))
+    realistic, dist_suite = suite.sample(fleet.t, fleet.x, fleet.water(), fleet.specific_force())
+    assert np.array_equal(dist, dist_suite) and ideal.keys() == realistic.keys()
+    for name, d in ideal.items():
+        r = realistic[name]
+        assert np.array_equal(d.mask, r.mask) and np.array_equal(d.stamp, r.stamp), name
+        assert np.array_equal(d.value, r.value), name
+
+
+def test_accelerometer_noise_alone_makes_the_sensors_realistic():
+    sc = load_scenario(None, {"sensors": {"imu": {"accel_noise_mps2": 0.05}}})
+    assert not sc.sensors.ideal
+    fleet = _advanced(sc)
+    assert fleet.suite is not None
+    force = fleet.specific_force()
+    imu = fleet.deliveries()[0]["imu"].value
+    noise = imu[:, 2:] - force.T
+    assert 0.02 < noise.std() < 0.1
+    assert np.array_equal(imu[:, 0], fleet.x[3])        # heading and yaw rate stay ideal
