@@ -840,7 +840,6 @@ class FormationController:
         self._rows_n, self._rows_nd, self._rows_n4 = (R, self.n), (R, self.n, d), (R, self.n, 4)
         self._all_H = np.ones(self._rows_H, dtype=bool)
         self._all_streams = np.ones(self._rows_n4, dtype=bool)
-        self._no_mask = np.ones(self._rows_n4)
         self._none_n = np.zeros(self._rows_n, dtype=bool)
         self._zero_nd = np.zeros(self._rows_nd)
         self._follower = ~self.leader
@@ -1051,9 +1050,7 @@ class FormationController:
             kernels.depth_pid(np.asarray(m.depth, dtype=float).reshape(self._rows_n), nu_rows[:, :, 2], self.depth_integral.reshape(self._rows_n),
                               dt, self._depth_gains, tau_rows[:, :, 2], stream_ok[:, :, 2])
         kernels.yaw_torque(v_body, nu_rows[:, :, 3], self._yaw_gains, tau_rows[:, :, 3])
-        kernels.limit_commands(tau_rows, self._limits, speed_limited,
-                               self._no_mask if health is None else health.axis_mask().reshape(self._rows_n4),
-                               self._saturated.reshape(self._rows_n))
+        kernels.limit_commands(tau_rows, self._limits, speed_limited, stream_ok, self._saturated.reshape(self._rows_n))
         if self.horizon:
             self._predict(tau[..., :d], np.abs(nu[..., :d]))
         return tau, Status(t, e, rho_lo, rho_hi, v_d, v_err, rho_v, tau, self._limits, rel_ok, p_d, v_ref, s_ref)

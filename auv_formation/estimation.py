@@ -115,12 +115,10 @@ class Health:
         return self.stream_ok[..., 3]
 
     def axis_mask(self) -> np.ndarray:
-        """(..., n, 4) float: 1 where the command axis may act (the safe command zeroes the others)."""
-        m = np.ones(self.dvl_ok.shape + (4,))
-        m[..., 0] = self.dvl_ok & self.imu_ok
-        m[..., 1] = m[..., 0]
-        m[..., 2] = self.depth_ok
-        m[..., 3] = self.imu_ok
+        """(..., n, 4) float: 1 where the command axis may act (the safe command zeroes the others:
+        :func:`auv_formation.kernels.axis_usable`)."""
+        m = np.empty(self.stream_ok.shape)
+        kernels.axis_mask(kernels.rows(self.stream_ok, 2), kernels.rows(m, 2))
         return m
 
 

@@ -569,12 +569,31 @@ def yaw_torque(v_d, r, gains, tau):
             tau[b, i] = weight * math.atan2(vy, vx) - k_r * r[b, i]
 
 
-@numba.njit(numba.void(_F3, _RF1, _RB2, _RF3, numba.boolean[:, ::1]), cache=True, nogil=True)
-def limit_commands(tau, limits, speed_limited, axis_mask, saturated):
-    """Clamp each axis of ``tau`` (rows, n, 4) to +-``limits`` (4,) in place (NaN to -limit), times
-    ``axis_mask`` (rows, n, 4) (0 on the axes the vehicle cannot control: :meth:`Health.axis_mask
-    <auv_formation.estimation.Health.axis_mask>`). ``saturated`` (rows, n): surge or sway at its limit
-    before the clamp, or the speed ``speed_limited``."""
+@numba.njit(cache=True, nogil=True)
+def axis_usable(stream_ok, k):
+    """Whether command axis ``k`` (surge, sway, heave, yaw) may act with the streams ``stream_ok`` (4,) of one
+    vehicle ([dvl, imu, depth, usbl], :class:`auv_formation.estimation.Health`): surge and sway need the DVL
+    and the IMU, heave the depth sensor, yaw the IMU (the safe command zeroes the others)."""
+    if k < 2:
+        return stream_ok[0] and stream_ok[1]
+    return stream_ok[2] if k == 2 else stream_ok[1]
+
+
+@numba.njit(numba.void(_RB3, _C3), cache=True, nogil=True)
+def axis_mask(stream_ok, out):
+    """``out`` (rows, n, 4) = 1.0 where :func:`axis_usable`, else 0.0, for ``stream_ok`` (rows, n, 4)."""
+    for b in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            for k in range(4):
+                out[b, i, k] = 1.0 if axis_usable(stream_ok[b, i], k) else 0.0
+
+
+@numba.njit(numba.void(_F3, _RF1, _RB2, _RB3, numba.boolean[:, ::1]), cache=True, nogil=True)
+def limit_commands(tau, limits, speed_limited, stream_ok, saturated):
+    """Clamp each axis of ``tau`` (rows, n, 4) to +-``limits`` (4,) in place (NaN to -limit), zero on the axes
+    the vehicle cannot control with the streams ``stream_ok`` (rows, n, 4) (:func:`axis_usable`; the product
+    with :func:`axis_mask`'s 0.0 or 1.0, so a zeroed negative command is -0.0). ``saturated`` (rows, n):
+    surge or sway at its limit before the clamp, or the speed ``speed_limited``."""
     for b in range(tau.shape[0]):
         for i in range(tau.shape[1]):
             saturated[b, i] = (abs(tau[b, i, 0]) >= limits[0] or abs(tau[b, i, 1]) >= limits[1]
@@ -582,7 +601,7 @@ def limit_commands(tau, limits, speed_limited, axis_mask, saturated):
             for k in range(4):
                 val = tau[b, i, k]
                 val = val if val > -limits[k] else -limits[k]
-                tau[b, i, k] = (val if val < limits[k] else limits[k]) * axis_mask[b, i, k]
+                tau[b, i, k] = (val if val < limits[k] else limits[k]) * (1.0 if axis_usable(stream_ok[b, i], k) else 0.0)
 
 
 # --------------------------------------------------------------------------- the leader

@@ -74,12 +74,27 @@ def test_the_neighbour_mean_averages_a_followers_usable_upstream_neighbours_only
 def test_commands_are_clamped_masked_and_flagged_saturated_before_the_clamp():
     tau = np.array([[[40.0, -3.0, np.nan, 0.5], [1.0, 2.0, 3.0, 0.1]]])
     limits = np.array([30.0, 30.0, 30.0, 2.0])
-    mask = np.ones((1, 2, 4))
-    mask[0, 1, :2] = 0.0
+    stream_ok = np.ones((1, 2, 4), dtype=bool)
+    stream_ok[0, 1, 0] = False                                              # vehicle 1's DVL is stale
     saturated = np.zeros((1, 2), dtype=bool)
-    kernels.limit_commands(tau, limits, np.array([[False, True]]), mask, saturated)
+    kernels.limit_commands(tau, limits, np.array([[False, True]]), stream_ok, saturated)
     np.testing.assert_array_equal(tau, [[[30.0, -3.0, -30.0, 0.5], [0.0, 0.0, 3.0, 0.1]]])
     np.testing.assert_array_equal(saturated, [[True, True]])                # surge at 40 N; speed limited
+
+
+def test_each_command_axis_needs_its_own_streams():
+    # [dvl, imu, depth, usbl] -> [surge, sway, heave, yaw]: horizontal needs DVL and IMU, heave the depth
+    # sensor, yaw the IMU; the USBL (the leader's tracking) never stops an axis.
+    cases = {(1, 1, 1, 1): [1, 1, 1, 1], (0, 1, 1, 1): [0, 0, 1, 1], (1, 0, 1, 1): [0, 0, 1, 0],
+             (1, 1, 0, 1): [1, 1, 0, 1], (1, 1, 1, 0): [1, 1, 1, 1]}
+    stream_ok = np.array([list(k) for k in cases], dtype=bool)[None]
+    out = np.empty(stream_ok.shape)
+    kernels.axis_mask(stream_ok, out)
+    np.testing.assert_array_equal(out[0], list(cases.values()))
+    tau = np.full(stream_ok.shape, -1.0)
+    kernels.limit_commands(tau, np.full(4, 30.0), np.zeros(stream_ok.shape[:2], dtype=bool), stream_ok,
+                           np.zeros(stream_ok.shape[:2], dtype=bool))
+    np.testing.assert_array_equal(tau, -out)
 
 
 def test_the_speed_limit_keeps_the_direction_and_leaves_slower_commands_alone():
