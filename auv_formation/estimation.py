@@ -77,6 +77,8 @@ def _clip(x, lo: float, hi: float | None = None) -> np.ndarray:
 
 def _stamps(stamp, mask) -> np.ndarray:
     """``stamp`` as a float array shaped like ``mask`` (one stamp may serve every row)."""
+    if type(stamp) is np.ndarray and stamp.dtype == np.float64 and stamp.shape == mask.shape:
+        return stamp                                    # (the common case, without np.asarray's ~1 us)
     stamp = np.asarray(stamp, dtype=float)
     shape = np.shape(mask)
     return stamp if stamp.shape == shape else np.broadcast_to(stamp, shape)
@@ -153,9 +155,6 @@ class MeasurementConditioner:
         self.rejected = {r: 0 for r in REASONS}
         self._counts = np.zeros(3, dtype=np.int64)
         """The kernel's rejection counters (non_finite, out_of_order, future) not yet in ``rejected``."""
-        # A row's stamps are finite from its first accepted sample on: once every row has had an IMU sample,
-        # the steps that handle rows without one are skipped.
-        self._imu_everywhere = False
         self.health: Health | None = None
         # DVL propagation: the DVL velocity in compass axes at its stamp, and the accelerometer's history.
         self.v_dvl = np.zeros(B + (n, 3))         # [m/s, compass axes north, east, down]
@@ -191,6 +190,9 @@ class MeasurementConditioner:
         self._k_filter = (self._k_dr, self._k_q, self._k_w, self._k_t_update, self._k_compass)
         """The neighbour filter's state as :data:`auv_formation.kernels.FILTER`."""
         self._k_gains = (float(spec.alpha), float(spec.beta), float(spec.max_prediction_s))
+        self._submitters = {streams.NEIGHBOUR.name: self.submit_neighbours, streams.DVL.name: self.submit_dvl,
+                            streams.DEPTH.name: self.submit_depth, streams.USBL.name: self.submit_usbl}
+        """:meth:`submit`'s streams (built once: a dict of bound methods costs ~1 us a call)."""
 
     # -- validation ---------------------------------------------------------
     def _accept(self, mask, values, stamp, now: float, last: np.ndarray, held: np.ndarray,
@@ -199,30 +201,16 @@ class MeasurementConditioner:
         those that do not), held: the stamp into ``last`` and the values into ``held`` (and ``held2``),
         kernel views of the state. Returns the accepted rows (shaped like ``mask``) and their number."""
         mask = np.asarray(mask, dtype=bool)
-        m2 = kernels.rows(mask, 1)
-        stamp = kernels.rows(_stamps(stamp, mask), 1)
-        values = np.asarray(values, dtype=float).reshape(m2.shape + (-1,))
-        ok, n_ok, n_bad = kernels.accept(m2, values, stamp, last, now + self.spec.max_future_s, self._counts,
-                                         held, held2)
+        m2 = mask.reshape(-1, mask.shape[-1])       # (kernels.rows(.., 1), without its call: ~1 us each)
+        stamp = _stamps(stamp, mask)
+        values = np.asarray(values, dtype=float)
+        ok, n_ok, n_bad = kernels.accept(m2, values.reshape(m2.shape + (-1,)), stamp.reshape(m2.shape), last,
+                                         now + self.spec.max_future_s, self._counts, held, held2)
         if n_bad:
             for reason, count in zip(REASONS, self._counts.tolist()):
                 self.rejected[reason] += count
             self._counts[:] = 0
         return ok.reshape(mask.shape), n_ok
-
-    def _heading_at(self, stamp: np.ndarray, per_half_edge: bool = True) -> np.ndarray:
-        """Own heading extrapolated with the gyro to ``stamp``: (..., H) for each half-edge's owner, or
-        (..., n) per vehicle with ``per_half_edge=False``."""
-        rows = self.owner if per_half_edge else slice(None)
-        t_imu = self.t_imu[..., rows]
-        if self._imu_everywhere:
-            dt = stamp - t_imu
-        else:
-            with np.errstate(invalid="ignore"):       # (rows without an IMU sample yet are masked out)
-                dt = np.where(np.isfinite(t_imu), stamp - t_imu, 0.0)
-        if not np.count_nonzero(dt):              # stamped with the IMU's own sample: its heading as is
-            return self.heading[..., rows]
-        return self.heading[..., rows] + self.nu[..., rows, 3] * _clip(dt, -1.0, 1.0)
 
     # -- submission --------------------------------------------------------
     def submit_neighbours(self, mask, rel_body, stamp, now: float) -> None:
@@ -257,7 +245,9 @@ class MeasurementConditioner:
         if n_ok and self.spec.dvl_imu:
             if n_ok == ok.size:
                 self._dvl_pending.clear()               # every row's velocity is this one's
-            psi = self._heading_at(_stamps(stamp, ok), per_half_edge=False)       # heading at the DVL stamp
+            psi = np.empty(ok.shape)                                             # heading at the DVL stamp
+            kernels.headings_at(self._k_heading, self._k_rate[:, :, 0], self._k_t_imu,
+                                _stamps(stamp, ok).reshape(self._k_t_dvl.shape), psi.reshape(self._k_t_dvl.shape))
             self._dvl_pending.append((ok, velocity, psi))
 
     def submit_imu(self, mask, heading, yaw_rate, stamp, now: float, force=None) -> None:
@@ -269,14 +259,12 @@ class MeasurementConditioner:
         both[..., 1] = yaw_rate
         ok, n_ok = self._accept(mask, both, stamp, now, self._k_t_imu, self._k_heading3, self._k_rate)
         if n_ok:
-            if not self._imu_everywhere:
-                self._imu_everywhere = bool(np.isfinite(self.t_imu).all())
             if force is not None and self.spec.dvl_imu:
                 f = np.array(force, dtype=float)
                 # A level accelerometer reads about -g on its down axis; anything else (e.g. an all-zero
                 # placeholder) would integrate into nonsense: not used, counted.
                 good, n_good, n_implausible = kernels.plausible_accelerations(
-                    kernels.rows(ok, 1), f.reshape(self._k_velocity.shape), GRAVITY, ACCEL_TOLERANCE)
+                    ok.reshape(self._k_t_imu.shape), f.reshape(self._k_velocity.shape), GRAVITY, ACCEL_TOLERANCE)
                 self.rejected["implausible"] += n_implausible
                 if n_good:
                     self._accel_pending.append((good.reshape(ok.shape), f, both[..., 0], _stamps(stamp, ok)))
@@ -329,8 +317,7 @@ class MeasurementConditioner:
     def submit(self, stream: str, mask, values, stamp, now: float) -> None:
         """A sample of any stream by its name (:mod:`auv_formation.streams`): neighbour, dvl, depth or usbl
         (the IMU has its own :meth:`submit_imu`, with the accelerometer)."""
-        {streams.NEIGHBOUR.name: self.submit_neighbours, streams.DVL.name: self.submit_dvl,
-         streams.DEPTH.name: self.submit_depth, streams.USBL.name: self.submit_usbl}[stream](mask, values, stamp, now)
+        self._submitters[stream](mask, values, stamp, now)
 
     # -- output ------------------------------------------------------------
     def measurements(self, t: float) -> tuple[Measurements, Health]:

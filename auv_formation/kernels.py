@@ -80,6 +80,15 @@ def heading_at(psi, rate, t_psi, stamp):
     return psi + rate * min(max(gap, -1.0), 1.0)
 
 
+@numba.njit(numba.void(_RF2, _RF2, _RF2, _RF2, _CF2), cache=True, nogil=True)
+def headings_at(psi, rate, t_psi, stamp, out):
+    """``out`` (rows, n) = :func:`heading_at` of every vehicle's held heading ``psi``, gyro ``rate`` and
+    their stamp ``t_psi`` (rows, n) at ``stamp`` (rows, n) [s] (the heading of a DVL sample's stamp)."""
+    for b in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            out[b, i] = heading_at(psi[b, i], rate[b, i], t_psi[b, i], stamp[b, i])
+
+
 def rows(a: np.ndarray, trailing: int) -> np.ndarray:
     """Array ``a`` with its leading (batch) axes flattened into one, ``(rows, *a.shape[-trailing:])``
     (trailing >= 1); a view when the strides allow it."""

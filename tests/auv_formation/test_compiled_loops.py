@@ -136,3 +136,13 @@ def test_accelerometer_readings_far_from_minus_g_or_not_finite_are_not_used():
     good, n_good, n_implausible = kernels.plausible_accelerations(accepted, force, 9.80665, 3.0)
     np.testing.assert_array_equal(good, [[True, False, False, False]])
     assert (n_good, n_implausible) == (1, 1)                             # the all-zero placeholder
+
+
+def test_a_dvl_stamp_gets_the_gyro_extrapolated_heading_at_most_one_second_either_way():
+    psi = np.array([[0.1, 0.1, 0.1, 0.1]])
+    rate = np.array([[0.2, 0.2, 0.2, 0.2]])
+    t_psi = np.array([[1.0, 1.0, 1.0, -np.inf]])               # the last vehicle has no heading yet
+    stamp = np.array([[1.0, 1.5, 4.0, 1.5]])
+    out = np.empty((1, 4))
+    kernels.headings_at(psi, rate, t_psi, stamp, out)
+    np.testing.assert_allclose(out, [[0.1, 0.2, 0.3, 0.1]], rtol=0, atol=1e-15)
