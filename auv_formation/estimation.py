@@ -96,8 +96,16 @@ class Health:
     """(..., H) bool."""
     stream_ok: np.ndarray
     """(..., n, 4) bool: the DVL, IMU, depth and USBL of each vehicle, in that order."""
-    age: dict
-    """Stream -> age of its newest sample (..., n|H) [s] (inf if never)."""
+    neighbour_age: np.ndarray
+    """(..., H) age of each neighbour's newest relative position [s] (inf if never)."""
+    stream_age: np.ndarray
+    """(..., n, 4) age of the newest DVL, IMU, depth and USBL sample [s] (inf if never)."""
+
+    @property
+    def age(self) -> dict:
+        """Stream name (:data:`auv_formation.kernels.TIMEOUTS`) -> age of its newest sample (..., n|H) [s]."""
+        return {"neighbour": self.neighbour_age,
+                **{name: self.stream_age[..., k] for k, name in enumerate(kernels.TIMEOUTS[1:])}}
 
     @property
     def dvl_ok(self) -> np.ndarray:
@@ -229,11 +237,11 @@ class MeasurementConditioner:
     def _track_neighbours(self) -> None:
         """The alpha-beta update of every relative position submitted since the last read
         (:func:`auv_formation.kernels.track`)."""
-        k = kernels.rows
+        rows = self._k_t_rel.shape
         self._fresh = False
         for accepted, rel_body, stamp in self._pending:
-            done = kernels.track(k(accepted, 1), k(rel_body, 2), k(stamp, 1), self.owner, self._k_held, self._k_filter,
-                                 np.nan if self.t_dr is None else self.t_dr, self._k_gains)
+            done = kernels.track(accepted.reshape(rows), rel_body.reshape(self._k_rel.shape), stamp.reshape(rows), self.owner,
+                                 self._k_held, self._k_filter, np.nan if self.t_dr is None else self.t_dr, self._k_gains)
             # Every row's latest measurement is this one: :meth:`measurements` reuses its compass axes.
             self._fresh = done == accepted.size
         self._pending.clear()
@@ -336,7 +344,7 @@ class MeasurementConditioner:
         ages = ages.reshape(B + (n, 4))
         oks = oks.reshape(B + (n, 4))
         nu = self.nu.copy()
-        late = t - self.t_dvl > 1e-9                         # a DVL sample of this very instant is used as is
+        late = ages[..., 0] > 1e-9                     # (t - t_dvl) a DVL sample of this very instant is used as is
         if s.dvl_imu and self._have_acc and np.count_nonzero(late):
             body, covered = self._propagated_velocity(t, heading)
             nu[..., :3] = np.where((covered & late)[..., None], body, nu[..., :3])
@@ -345,7 +353,5 @@ class MeasurementConditioner:
         m = Measurements(rel=rel.reshape(B + (H, 3)), nu=nu, depth=self.depth.copy(), heading=heading,
                          position=position.reshape(B + (n, 3)), rel_ok=nb_ok,
                          nbr_velocity=nbr_v.reshape(B + (H, 3)) if s.filter else None)
-        self.health = Health(neighbour_ok=nb_ok, stream_ok=oks,
-                             age={"neighbour": age_rel,
-                                  **{name: ages[..., k] for k, name in enumerate(kernels.TIMEOUTS[1:])}})
+        self.health = Health(neighbour_ok=nb_ok, stream_ok=oks, neighbour_age=age_rel, stream_age=ages)
         return m, self.health
