@@ -1,12 +1,14 @@
 """Benchmark: how fast the study, the batch engine, the controller and the ROS suite run on this machine.
 
-    python -m auv_sim.bench [--json] [--no-ros] [--duration S] [--out FILE]
+    python -m auv_sim.bench [--json] [--no-ros] [--duration S] [--mission-runs N] [--out FILE]
 
 Measures, in one run:
 
 * the study's real-time factor for 5 (the paper's square), 25 and 100 vehicles (triangular lattices,
-  ``formation: {kind: lattice}``), control and physics at 100 Hz (the speed targets' rate), and for
-  5 vehicles also at the mission config's 25 Hz;
+  ``formation: {kind: lattice}``), control and physics at 100 Hz (the speed targets' rate);
+* the default study as ``python -m auv_sim.study`` flies it (the whole 190 s mission at the config's
+  25 Hz), ``--mission-runs`` times in a row: its median and slowest real-time factor against the
+  target of 100x (the machine's speed swings, so the slowest run is the one the target is judged on);
 * the batch throughput (vehicle-seconds simulated per wall second) for 100 runs of 5 vehicles;
 * the controller's cost per vehicle per step, per fleet size, and the fitted exponent of the cost per
   step against the number of edges (1 = linear);
@@ -41,7 +43,7 @@ from auv_sim.engine import Simulation
 from auv_sim.model import rk4_step
 from auv_sim.scenario import Scenario, load_scenario
 
-TARGETS = {"study_rtf_5": 1000.0, "study_rtf_100": 100.0, "batch_vehicle_s_per_s": 100_000.0,
+TARGETS = {"study_rtf_5": 1000.0, "study_rtf_100": 100.0, "mission_rtf": 100.0, "batch_vehicle_s_per_s": 100_000.0,
            "ros_lockstep_rtf_5": 3.0, "realtime_latency_p99_ms": 5.0}
 
 
@@ -66,6 +68,15 @@ def study_rtf(n: int, duration: float, rate_hz: float = TARGET_RATE_HZ) -> dict:
     log = sim.run()
     return {"vehicles": n, "edges": sc.formation.graph.m, "rate_hz": sc.controller.rate_hz, "sim_s": duration,
             "wall_s": log.wall_time, "rtf": duration / log.wall_time}
+
+
+def mission_rtf(runs: int) -> dict:
+    """The default study (the config's whole mission at its own rate), ``runs`` times in a row: each run's
+    real-time factor, the median and the slowest."""
+    sc = load_scenario(None)
+    rtfs = [sc.duration / Simulation(sc).run().wall_time for _ in range(runs)]
+    return {"vehicles": sc.n, "edges": sc.formation.graph.m, "rate_hz": sc.controller.rate_hz, "sim_s": sc.duration,
+            "rtf_runs": rtfs, "rtf": float(np.median(rtfs)), "rtf_min": min(rtfs)}
 
 
 def batch_throughput(runs: int, duration: float) -> dict:
@@ -156,6 +167,19 @@ def ros_figures(duration: float) -> dict:
     return out
 
 
+def _positive(kind: type):
+    """An argparse type: a number of ``kind`` above zero (argparse then names the option, exit 2)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or not value > 0 or not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text!r}: needs {'a whole number' if kind is int else 'a number'} above 0")
+        return value
+    return parse
+
+
 def _vs(value: float | None, target: float, lower_is_better: bool = False) -> str:
     if value is None or not math.isfinite(value):
         return "n/a"
@@ -167,7 +191,9 @@ def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.bench", description=__doc__.split("\n")[0])
     parser.add_argument("--json", action="store_true", help="print the results as JSON on the last line")
     parser.add_argument("--no-ros", action="store_true", help="skip the ROS suite (in-process figures only)")
-    parser.add_argument("--duration", type=float, default=30.0, help="simulated seconds per timed run (default 30)")
+    parser.add_argument("--duration", type=_positive(float), default=30.0, help="simulated seconds per timed run (default 30)")
+    parser.add_argument("--mission-runs", type=_positive(int), default=5,
+                        help="runs of the default study's whole mission (default 5; the slowest meets the target or not)")
     parser.add_argument("--out", default="out/bench.json", help="JSON file of the figures (default out/bench.json)")
     ns = parser.parse_args(args)
 
@@ -181,7 +207,8 @@ def main(args: list[str] | None = None) -> int:
         for n in (5, 25, 100):
             say(f"study, {n} vehicles at {TARGET_RATE_HZ:g} Hz ...", file=sys.stderr)
             r["study"].append(study_rtf(n, ns.duration))
-        r["study_config_rate"] = study_rtf(5, ns.duration, rate_hz=None)
+        say(f"the default study's mission, {ns.mission_runs} runs ...", file=sys.stderr)
+        r["mission"] = mission_rtf(ns.mission_runs)
         say("batch, 100 runs x 5 vehicles ...", file=sys.stderr)
         r["batch"] = batch_throughput(100, ns.duration)
         r["controller"] = [controller_cost(n) for n in (5, 25, 100)]
@@ -200,11 +227,15 @@ def main(args: list[str] | None = None) -> int:
 
         lines = ["figure                                           value          vs reference   vs target"]
         h = 1.0 / 25.0          # the batch and the reference loop step at the config's 25 Hz
-        for s in r["study"] + [r["study_config_rate"]]:
+        for s in r["study"]:
             vps = s["rtf"] * s["vehicles"] * s["rate_hz"]      # vehicle-steps per wall second
-            key = {5: "study_rtf_5", 100: "study_rtf_100"}.get(s["vehicles"]) if s is not r["study_config_rate"] else None
+            key = {5: "study_rtf_5", 100: "study_rtf_100"}.get(s["vehicles"])
             lines.append(f"study RTF, {s['vehicles']:3d} vehicles ({s['edges']:3d} edges) {s['rate_hz']:3.0f} Hz"
                          f" {s['rtf']:10.1f}x   {vps / ref_vps:8.1f}x   " + (_vs(s["rtf"], TARGETS[key]) if key else ""))
+        s = r["mission"]
+        label = f"default study ({s['sim_s']:.0f} s, {s['rate_hz']:.0f} Hz), slowest of {len(s['rtf_runs'])}"
+        lines.append(f"{label:42s} {s['rtf_min']:10.1f}x   {s['rtf_min'] * s['vehicles'] * s['rate_hz'] / ref_vps:8.1f}x   "
+                     + _vs(s["rtf_min"], TARGETS["mission_rtf"]) + f"   (median {s['rtf']:.1f}x)")
         b = r["batch"]
         lines.append(f"batch, 100 runs x 5 vehicles, 25 Hz [veh-s/s]  {b['vehicle_s_per_s']:10.0f}    "
                      f"{b['vehicle_s_per_s'] / h / ref_vps:8.1f}x   " + _vs(b["vehicle_s_per_s"], TARGETS["batch_vehicle_s_per_s"]))

@@ -91,6 +91,7 @@ class FleetPlant:
         """Commanded input accelerations that do not act yet, with the step they act from."""
         self._last_due = 0
         self._every: np.ndarray | None = None
+        """The all-true, read-only mask the ideal deliveries share (built at the first step)."""
 
     # -- water ---------------------------------------------------------------
     @property
