@@ -998,11 +998,12 @@ class FormationController:
         li = self._li
         p_d = v_ref = s_ref = None
         if li is not None:
-            p_d, v_ref, s_ref = self._reference(t, m, e, rel_ok, health)
+            position, fix_ok = self._position(m), stream_ok[:, :, 3]      # (the USBL's fix, and whether usable)
+            p_d, v_ref, s_ref = self._reference(t, e, rel_ok, position, fix_ok)
             if compass is None:
                 compass = np.zeros(v_d.shape)
-            kernels.leader_track(self._position(m), p_d.reshape(self._rows_3), v_ref.reshape(self._rows_3), gains.k_P,
-                                 li.start, self._fix_ok(health), compass.reshape(self._rows_nd))
+            kernels.leader_track(position, p_d.reshape(self._rows_3), v_ref.reshape(self._rows_3), gains.k_P,
+                                 li.start, fix_ok, compass.reshape(self._rows_nd))
         if compass is not None:
             kernels.add_in_body(compass.reshape(self._rows_nd), heading, v_body)
         if self._orient is not None:
@@ -1072,18 +1073,15 @@ class FormationController:
             return np.zeros(self._rows_n + (3,))
         return np.asarray(m.position, dtype=float).reshape(self._rows_n + (3,))
 
-    def _fix_ok(self, health) -> np.ndarray:
-        """(rows, n) bool: the USBL fix is usable."""
-        return self._all_streams[:, :, 3] if health is None else health.stream_ok.reshape(self._rows_n4)[:, :, 3]
-
-    def _reference(self, t: float, m: Measurements, e: np.ndarray, rel_ok: np.ndarray | None, health
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _reference(self, t: float, e: np.ndarray, rel_ok: np.ndarray | None, position: np.ndarray,
+                   fix_ok: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The leader's paced reference (p_d, v_d, reference time) from its own measurements: its largest
-        own |e| / rho_inf and its distance from the last reference (USBL); :func:`auv_formation.kernels.pace_inputs`."""
+        own |e| / rho_inf and its distance from the last reference (the USBL ``position`` (rows, n, 3)
+        where ``fix_ok`` (rows, n)); :func:`auv_formation.kernels.pace_inputs`."""
         inputs = np.empty(self._rows_n[:1] + (2,))
         kernels.pace_inputs(e.reshape(self._rows_H), self._all_H if rel_ok is None else rel_ok.reshape(self._rows_H),
-                            self._lead_hs, self.spec.funnel.steady_state_error, self._position(m), self._li.start,
-                            self._no_ref if self.p_ref is None else self.p_ref.reshape(self._rows_3), self._fix_ok(health),
+                            self._lead_hs, self.spec.funnel.steady_state_error, position, self._li.start,
+                            self._no_ref if self.p_ref is None else self.p_ref.reshape(self._rows_3), fix_ok,
                             self._dims, inputs)
         B = self.batch_shape
         p_d, v_ref, s_ref = self.pace.sample(t, inputs[:, 0].reshape(B), inputs[:, 1].reshape(B))

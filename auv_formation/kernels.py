@@ -8,9 +8,8 @@ Why compiled: on the handful of vehicles and half-edges a controller serves, eac
 about a microsecond whatever its size, and the conditioner and the law were some 250 of them a step
 (about 280 of the ~370 us of the paper fleet's study step). A loop over the rows in machine code does
 the same arithmetic in a few microseconds. The same functions serve a vehicle's controller node, the
-batch studies and the tests (one implementation); the node pays numba's import (171 MB resident and
-0.9 s to import the node, against 57 MB and 0.3 s without it; the compiled code is read back from
-numba's cache in ``__pycache__``). The transcendental functions are libm's (``math.log``, ``atanh``,
+batch studies and the tests (one implementation); the node pays numba's import (measured in the
+README, "Configuration and layout"; the compiled code is read back from numba's cache in ``__pycache__``). The transcendental functions are libm's (``math.log``, ``atanh``,
 ``atan2``), which differ from NumPy's vectorised loops in the last bit for some arguments.
 
 Layout: every operand is ``(rows, R)`` or ``(rows, R, C)``: the leading batch axes flattened into
@@ -78,6 +77,14 @@ def heading_at(psi, rate, t_psi, stamp):
     to ``stamp`` [s], at most 1 s either way (as it is without a measured heading: ``t_psi`` not finite)."""
     gap = stamp - t_psi if math.isfinite(t_psi) else 0.0
     return psi + rate * min(max(gap, -1.0), 1.0)
+
+
+@numba.njit(numba.float64(numba.float64, numba.float64, numba.float64), cache=True, nogil=True)
+def clamp(x, lo, hi):
+    """``x`` clamped to [lo, hi] (lo <= hi); NaN becomes ``lo`` (the laws' rule: a non-finite command or
+    error takes the lower bound)."""
+    x = x if x > lo else lo
+    return x if x < hi else hi
 
 
 @numba.njit(numba.void(_RF2, _RF2, _RF2, _RF2, _CF2), cache=True, nogil=True)
@@ -337,8 +344,7 @@ def modulated_distance(e, rho_lo, rho_hi):
     ``E = ln((rho_lo + e) rho_hi / ((rho_hi - e) rho_lo))``, ``xi = dE/de = (rho_lo + rho_hi) / ((rho_lo +
     e)(rho_hi - e))``; the error first clamped to ``1 - EDGE_MARGIN`` of the funnel (NaN to its lower edge)."""
     keep = 1.0 - EDGE_MARGIN
-    ec = e if e > -keep * rho_lo else -keep * rho_lo
-    ec = ec if ec < keep * rho_hi else keep * rho_hi
+    ec = clamp(e, -keep * rho_lo, keep * rho_hi)
     a = rho_lo + ec
     b = rho_hi - ec
     return math.log((a * rho_hi) / (b * rho_lo)), (rho_lo + rho_hi) / (a * b)
@@ -350,9 +356,7 @@ def modulated_velocity(v_err, rho_v):
     ``E_v = artanh(v_err / rho_v)``, ``xi_v = 1 / ((1 - (v_err / rho_v)^2) rho_v)``; clamped like
     :func:`modulated_distance` (NaN to the lower edge)."""
     keep = 1.0 - EDGE_MARGIN
-    x = v_err / rho_v
-    x = x if x > -keep else -keep
-    x = x if x < keep else keep
+    x = clamp(v_err / rho_v, -keep, keep)
     return math.atanh(x), 1.0 / ((1.0 - x * x) * rho_v)
 
 
@@ -420,9 +424,7 @@ def drift_integral(v_d, heading, follower, saturated, following, stream_ok, gain
             x, y = turn(v_d[b, i, 0], v_d[b, i, 1], math.cos(heading[b, i]), math.sin(heading[b, i]))
             turned = (x, y, v_d[b, i, 2] if dims == 3 else 0.0)
             for k in range(dims):
-                val = turned[k] * g + integral[b, i, k]
-                val = val if val > -limit else -limit
-                val = val if val < limit else limit
+                val = clamp(turned[k] * g + integral[b, i, k], -limit, limit)
                 integral[b, i, k] = val
                 out[b, i, k] = val
 
@@ -557,8 +559,7 @@ def depth_pid(depth, w, integral, dt, gains, tau, usable):
             acc = integral[b, i] + err * dt
             if k_i > 0:
                 bound = integral_limit / k_i
-                acc = acc if acc > -bound else -bound
-                acc = acc if acc < bound else bound
+                acc = clamp(acc, -bound, bound)
             tau[b, i] = k_p * err + k_i * acc - k_d * w[b, i]
             if usable[b, i]:
                 integral[b, i] = acc
@@ -608,9 +609,8 @@ def limit_commands(tau, limits, speed_limited, stream_ok, saturated):
             saturated[b, i] = (abs(tau[b, i, 0]) >= limits[0] or abs(tau[b, i, 1]) >= limits[1]
                                or speed_limited[b, i])
             for k in range(4):
-                val = tau[b, i, k]
-                val = val if val > -limits[k] else -limits[k]
-                tau[b, i, k] = (val if val < limits[k] else limits[k]) * (1.0 if axis_usable(stream_ok[b, i], k) else 0.0)
+                tau[b, i, k] = (clamp(tau[b, i, k], -limits[k], limits[k])
+                                * (1.0 if axis_usable(stream_ok[b, i], k) else 0.0))
 
 
 # --------------------------------------------------------------------------- the leader

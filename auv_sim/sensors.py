@@ -72,7 +72,7 @@ class SensorModel:
             self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp).reshape(n, n - 1)
         if needed_within is not None and not kernels.any_pair_within(kernels.operand(x, x.shape), n, needed_within):
             return None, None
-        p = components_last(x[0:3])                                               # (*B, n, 3)
+        p = components_last(x[0:3])                                     # (*B, n, 3)
         dp = p[..., self._others, :] - p[..., :, None, :]               # (*B, n, n-1, 3)
         c = np.cos(x[PSI])[..., None]
         s = np.sin(x[PSI])[..., None]
@@ -100,7 +100,8 @@ class SensorModel:
         self.pair_distances = d_all
         dist = d_all[..., :self.H]
         p = x[0:3]
-        m = Measurements(rel=rel, nu=components_last(nu), depth=x[2], heading=x[3], position=components_last(p), rel_ok=ok)
+        m = Measurements(rel=rel, nu=components_last(nu), depth=x[2], heading=x[3], position=components_last(p),
+                         rel_ok=ok)
         return m, dist
 
 
