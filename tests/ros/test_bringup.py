@@ -72,7 +72,6 @@ def mission_leftovers(domain: int, used: set[str] | None = None) -> list[Path]:
     stale = shm.stale_files({domain}, min_age_s=0.0, unmapped_min_age_s=math.inf)
     if used is None:
         return stale
-
     return [p for p in stale if shm.file_domain(p.name) == domain or str(p.parent / shm.base_name(p.name)) in used]
 
 
