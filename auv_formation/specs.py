@@ -87,8 +87,9 @@ class Gains:
     ``k_E_neighbours`` does."""
     k_P: float = option(1.0, "k_P", low=0, low_open=True)
     """Leader position gain [1/s] (paper: 5)."""
-    k_V: float = option(14.0, "k_V", low=0, low_open=True)
-    """Velocity-law gain [N m/s] (paper: 100)."""
+    k_V: float = option(0.0, "k_V", low=0)
+    """Velocity-law gain [N m/s] (paper: 100); 0: the rule of :meth:`ControllerSpec.velocity_gain`, which
+    scales it with the vehicle's mass (14 for the LBV150)."""
     k_I: float = option(2.0, "k_I", low=0)
     """Followers' integral gain on their distance-law velocity [1/s] (0: the paper's law exactly)."""
     k_F: float = option(1.0, "k_F", low=0)
@@ -425,6 +426,13 @@ class ConditionerSpec:
         return self.alpha * self.alpha / (2.0 - self.alpha)
 
 
+VELOCITY_GAIN = 14.0
+"""The rule's velocity-loop gain k_V [N m/s] for a vehicle whose lightest axis has :data:`VELOCITY_GAIN_MASS`
+(the LBV150's sway): ``k_V T / (m rho_v^2)`` = 0.40 at 25 Hz and rho_v = 0.4 m/s, so the sampled loop does not
+chatter, and a heavier, draggier vehicle gets the gain that carries its drag as the LBV150's carries its own."""
+VELOCITY_GAIN_MASS = 8.6636
+"""[kg]: Table 1's m_y, the LBV150's lightest axis (mass plus added mass)."""
+
 FEEDFORWARD_NOISE_SHARE = 0.05
 """Share of the velocity funnel's steady width ``rho_v,inf`` that the noise of a neighbour's estimated
 velocity may take (it enters ``v_d`` through ``k_F``, and the velocity funnel sees it as error; the
@@ -502,6 +510,15 @@ class ControllerSpec:
         self.check_law_gains()
         check_whole_periods(self.predictor.horizon, "controller.predictor.horizon_s", self.rate_hz)
         check_whole_periods(self.predictor.lockstep_horizon, "controller.predictor.lockstep_horizon_s", self.rate_hz)
+
+    def velocity_gain(self) -> float:
+        """k_V as given, or for ``k_V: 0`` the rule: :data:`VELOCITY_GAIN` scaled by the lightest axis's mass
+        (with added mass, ``predictor.mass_kg``, the vehicle file's) over the LBV150's, so that the sampled
+        loop's share ``k_V T / (m rho_v^2)`` is the same on every vehicle class (docs/control.md, "One gain
+        rule")."""
+        if self.gains.k_V > 0.0:
+            return self.gains.k_V
+        return VELOCITY_GAIN * (min(self.predictor.mass[: self.dims]) / VELOCITY_GAIN_MASS)
 
     def conditioner(self) -> ConditionerSpec:
         """``measurements`` with its filter gain resolved: ``alpha`` as given, or for ``alpha: 0`` the rule

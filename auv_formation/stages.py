@@ -258,7 +258,7 @@ class VelocityLoop:
         batch,
         owner: np.ndarray,
     ) -> None:
-        self.k_V, self.k_Vi = spec.gains.k_V, (spec.gains.k_Vi if law.additions else 0.0)
+        self.k_V, self.k_Vi = spec.velocity_gain(), (spec.gains.k_Vi if law.additions else 0.0)
         self.funnels = VelocityFunnels(spec.velocity_funnel, rows.d)
         self._owns = (np.asarray(owner)[:, None] == np.arange(rows.n)[None, :]).astype(float)
         """(H, n): which half-edges each vehicle owns."""

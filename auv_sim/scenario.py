@@ -21,6 +21,8 @@ from auv_formation.params import controller_from_section, trajectory_from_sectio
 from auv_formation.performance import check_funnel_spec
 from auv_formation.specs import ConditionerSpec, ControllerSpec, check_whole_periods
 from auv_formation.trajectory import Trajectory
+from auv_formation.vehicle import DEFAULT as DEFAULT_VEHICLE
+from auv_formation.vehicle import Vehicle, load_vehicle
 from auv_sim import configs
 from auv_sim.current import CurrentSpec
 from auv_sim.metrics import Spec
@@ -65,6 +67,8 @@ class Scenario:
     faults: tuple = ()
     spec: Spec = field(default_factory=Spec)
     """What a run of this scenario must meet (the metrics' checks)."""
+    vehicle: Vehicle | None = None
+    """The vehicle class (``vehicle:``) whose numbers the plant, thrusters, limits and predictor default to."""
     source: str = "<built-in>"
     merged: dict | None = field(default=None, repr=False, compare=False)
     """The config as loaded with its overrides (``--set``) merged in, when there were any: what another
@@ -166,7 +170,10 @@ def _merge(base: dict, over: dict) -> dict:
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    vehicle = load_vehicle(Section(data, "").string("vehicle", DEFAULT_VEHICLE), near=Path(source).parent)
+    data = _merge(vehicle.scenario_defaults(), data)  # the vehicle's numbers, under the scenario's own
     top = Section(data, "")
+    top.string("vehicle", DEFAULT_VEHICLE)
     name = top.string("name", "scenario")
     seed = top.integer("seed", 0, low=0)
     duration = top.number("duration_s", unit="s", low=0, low_open=True)
@@ -207,6 +214,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         thrusters=thrusters,
         faults=faults,
         spec=spec,
+        vehicle=vehicle,
         source=source,
     )
     sc.check_initial(sc.initial_state())

@@ -142,8 +142,9 @@ def _missed(runs: list[dict]) -> dict:
 
 def table(results: list[dict]) -> str:
     """The suite's table as the command prints it."""
+    width = max([11] + [len(r["row"]) + 1 for r in results])
     head = (
-        f"{'row':11s} {'n':>3s} {'m':>4s} "
+        f"{'row':{width}s} {'n':>3s} {'m':>4s} "
         + " ".join(f"{c:>5s}" for c in CHECK_COLUMNS)
         + f" {'max|e|':>7s} {'pair':>6s} {'shape':>6s} {'lead':>6s} {'F':>5s} {'late':>5s} {'wall':>6s}"
     )
@@ -153,7 +154,7 @@ def table(results: list[dict]) -> str:
         cells = " ".join(f"{(str(v) + '/' + str(k)) if v < k else 'ok':>5s}" for v in res["checks"].values())
         w = res["worst"]
         lines.append(
-            f"{res['row'] + ('*' if res['target'] else ''):11s} {res['vehicles']:3d} {res['edges']:4d} {cells}"
+            f"{res['row'] + ('*' if res['target'] else ''):{width}s} {res['vehicles']:3d} {res['edges']:4d} {cells}"
             f" {w['max_abs_edge_error_after_settle_m']:7.3f} {w['min_pair_distance_m']:6.3f}"
             f" {w['shape_error_after_settle_m']:6.3f} {w['leader_tracking_rms_m']:6.3f}"
             f" {w['max_thrust_n']:5.1f} {w['schedule_delay_s']:5.0f} {res['wall_time_s']:5.0f}s"

@@ -10,7 +10,7 @@
     rate_hz: 25.0
     funnel: {safety_distance_m: 0.4, sensing_range_m: 4.0, steady_state_error_m: 0.1, decay_rate_per_s: 0.2, give_up_after_s: 3.0,
       recovery_speed_mps: 0.1, estimate_margin_sigmas: 2.0, saturate_at: 0.999, margin_cap: 0.5}
-    gains: {k_E: 0.005, k_E_neighbours: 0.0, k_E_leader: 0.7, k_P: 1.0, k_V: 14.0, k_I: 2.0, k_F: 1.0, k_Vi: 0.0,
+    gains: {k_E: 0.005, k_E_neighbours: 0.0, k_E_leader: 0.7, k_P: 1.0, k_V: 0.0, k_I: 2.0, k_F: 1.0, k_Vi: 0.0,
       k_G: 8.0}
     velocity_funnel:
       rho_inf_mps: [0.4, 0.4, 0.4]

@@ -9,6 +9,7 @@
 name: seabed_scan_noisy
 seed: 7
 duration_s: 190          # formation forms (0-20 s), then the whole search (143 s on schedule, ~21 s more: turns at 25 deg/s)
+vehicle: lbv150          # the vehicle class: auv_formation/vehicles/lbv150.yaml (Table 1), bluerov2, or a vehicle file
 settle_time_s: 25        # steady-state spec checked after exp(-t/5) has decayed
 physics_rate_hz: 50      # RK4 step; a whole multiple of controller.rate_hz
 
@@ -35,12 +36,12 @@ controller:
     decay_rate_per_s: 0.2
     give_up_after_s: 3.0     # an edge measured outside its funnel this long leaves the law (a dead neighbour)
     recovery_speed_mps: 0.1  # ...but still pulls towards d* at up to this speed; rejoins within half its funnel
-  gains: {k_E: 0.005, k_E_leader: 0.7, k_P: 1.0, k_V: 14.0, k_I: 2.0, k_F: 1.0}   # the same for every mission: docs/control.md
+  gains: {k_E: 0.005, k_E_leader: 0.7, k_P: 1.0, k_I: 2.0, k_F: 1.0}   # the same for every mission: docs/control.md
   measurements: {filter: true}   # neighbour velocities (for k_F) and latency compensation; DVL propagated by the IMU
   velocity_funnel: {rho_inf_mps: [0.4, 0.4, 0.4], decay_rate_per_s: 0.5, initial_margin: 2.0, initial_min_mps: 0.6}
   yaw: {k_psi: 1.0, k_r: 0.6, blend_speed_mps: 0.1}
   depth: {target_m: 10.0, k_p: 40.0, k_i: 8.0, k_d: 30.0, integral_limit_n: 5.0}
-  limits: {max_speed_mps: 1.0, max_force_n: [30.0, 30.0, 30.0], max_torque_nm: 5.0}
+  limits: {max_speed_mps: 1.0}   # force and torque: the vehicle's thrusters
 
 trajectory:
   kind: compass_box

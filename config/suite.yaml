@@ -9,12 +9,18 @@ targets: [lattice50, lattice100, cube27]        # rows whose misses the suite re
 rows:
   paper:                       # the paper's study as published: a 20 s hold, then the compass box
     {}
-  paper-now:                   # the same, the leader moving from t = 0
+  paper-now: &paper-now        # the same, the leader moving from t = 0
     trajectory: {start_time_s: 0}
-  survey:                      # a lawnmower survey in a stronger current
+  survey: &survey              # a lawnmower survey in a stronger current
     duration_s: 240
     trajectory: {kind: lawnmower, track_length_m: 20, spacing_m: 6, tracks: 3, speed_mps: 0.4, start_time_s: 0}
     current: {min_speed_mps: 0.2, max_speed_mps: 0.4}
+  paper-now-bluerov2:          # paper-now and survey flown by BlueROV2 Heavies (auv_formation/vehicles/bluerov2.yaml)
+    <<: *paper-now
+    vehicle: bluerov2
+  survey-bluerov2:
+    <<: *survey
+    vehicle: bluerov2
   circle:
     trajectory: {kind: circle, radius_m: 4.0, speed_mps: 0.5, start_time_s: 0}
   slow:

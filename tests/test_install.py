@@ -68,12 +68,14 @@ def installed(tmp_path_factory):
     return python, env, elsewhere, wheel
 
 
-def test_the_wheel_carries_the_shipped_configs_as_package_data(installed):
+def test_the_wheel_carries_the_shipped_configs_and_vehicle_classes_as_package_data(installed):
     _, _, _, wheel = installed
     names = set(zipfile.ZipFile(wheel).namelist())
     for f in sorted((REPO / "config").iterdir()):
         if f.suffix in (".yaml", ".json"):
             assert f"auv_sim/config/{f.name}" in names, f"{f.name} missing from the wheel"
+    for f in sorted((REPO / "auv_formation" / "vehicles").glob("*.yaml")):
+        assert f"auv_formation/vehicles/{f.name}" in names, f"{f.name} missing from the wheel"
 
 
 def test_the_installed_study_passes_from_a_directory_outside_the_checkout(installed):

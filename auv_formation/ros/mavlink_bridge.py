@@ -8,7 +8,8 @@ The protocol is :mod:`auv_formation.mavlink` (no ROS); this node only moves its 
 Parameters: ``device`` (pymavlink's spelling: ``tcp:``, ``udp:``/``udpin:``, ``udpout:``, a serial port),
 ``arm`` (arm once MANUAL is set; default false), ``wait_s`` (the bound of every wait on the autopilot, 10),
 ``hold_s`` (thrust older than this gives neutral sticks, 0.5), ``rate_hz`` (sticks and telemetry, 50),
-``max_force_n`` ([30, 30, 30]) and ``max_torque_nm`` (10): the vehicle's thrust at full stick.
+``vehicle`` (a vehicle class or file, :mod:`auv_formation.vehicle`; ``lbv150``) whose stick map (the force and
+torque at full stick) the node uses, unless ``max_force_n`` (3 numbers [N]) or ``max_torque_nm`` override it.
 
 Topics under the node's namespace ``/auvN`` (the simulator's types, frames and QoS; :mod:`auv_formation.streams`):
 ``imu`` (sensor_msgs/Imu: attitude, yaw rate, specific force), ``pressure`` (sensor_msgs/FluidPressure),
@@ -37,6 +38,8 @@ from auv_formation.errors import ConfigError, FormationError
 from auv_formation.mavlink import Autopilot, LinkError, Sample, StickMap
 from auv_formation.ros.executor import make_executor, spin
 from auv_formation.ros.qos import COMMAND_QOS, SENSOR_QOS
+from auv_formation.vehicle import DEFAULT as DEFAULT_VEHICLE
+from auv_formation.vehicle import load_vehicle
 
 
 class MavlinkBridge(Node):
@@ -50,11 +53,13 @@ class MavlinkBridge(Node):
             "wait_s": 10.0,
             "hold_s": 0.5,
             "rate_hz": 50.0,
-            "max_force_n": [30.0, 30.0, 30.0],
-            "max_torque_nm": 10.0,
+            "vehicle": DEFAULT_VEHICLE,
         }
         for k, v in p.items():
             p[k] = self.declare_parameter(k, v).value
+        vehicle = load_vehicle(p["vehicle"])
+        p["max_force_n"] = self.declare_parameter("max_force_n", list(vehicle.stick_force)).value
+        p["max_torque_nm"] = self.declare_parameter("max_torque_nm", vehicle.stick_torque).value
         for k in ("wait_s", "hold_s", "rate_hz"):
             if not p[k] > 0:
                 raise ConfigError(f"{k} = {p[k]!r}: must be > 0 (set it with -p {k}:=VALUE)")

@@ -107,6 +107,16 @@ RULES = {
         r"trajectory\.speed_mps = 0\.9 with current\.max_speed_mps = 0\.3: .*1\.2 m/s through the water, more than the "
         r"1\.08 m/s that 30 N .*lower the speed \(at most 0\.78 m/s in this current\)",
     ),
+    "unknown vehicle class": (
+        {"vehicle": "nautilus"},
+        r"vehicle = 'nautilus': no such vehicle class or file; the shipped classes are bluerov2, lbv150, or give the "
+        r"path of a vehicle file",
+    ),
+    "mission faster than the vehicle class's thrusters hold": (
+        {"vehicle": "bluerov2", "trajectory": {"speed_mps": 0.6}},
+        r"trajectory\.speed_mps = 0\.6 with current\.max_speed_mps = 0\.3: .*0\.9 m/s through the water, more than the "
+        r"0\.848 m/s that 113 N",
+    ),
     "unknown formation graph": (
         {"fleet": {"vehicles": 10, "formation": {"kind": "lattice", "graph": "global"}, "edges": None}},
         r"fleet\.formation\.graph: 'global' is not one of 'braced', 'minimal'",
