@@ -1,4 +1,4 @@
-"""The bridge's MAVLink half (auv_formation.mavlink) against the ArduSub stand-in (auv_sim.fake_ardusub):
+"""The bridge's MAVLink half (auv_formation.mavlink) against the ArduSub stand-in (auv_sim.mavsim):
 handshake, telemetry as the controller's measurements, sticks, refusals, silence and garbage."""
 
 import math
@@ -10,12 +10,16 @@ import pytest
 from auv_formation.conventions import pressure_to_depth
 from auv_formation.errors import ConfigError
 from auv_formation.mavlink import Autopilot, BootClock, LinkError, StickMap
-from auv_sim.fake_ardusub import LBV150_STICKS, FakeArduSub
+from auv_formation.vehicle import load_vehicle
+from auv_sim.mavsim import MavSim, sticks_of
+
+STICKS = sticks_of(load_vehicle("lbv150"))
+"""The LBV150's stick map, which the stand-in flies by default."""
 
 
 @pytest.fixture
 def fake(request):
-    f = FakeArduSub(**getattr(request, "param", {})).start()
+    f = MavSim(**getattr(request, "param", {})).start()
     yield f
     f.stop()
 
@@ -32,7 +36,7 @@ def test_the_bridge_arms_flies_reads_and_disarms_an_autopilot_as_its_ground_stat
     ap = _ready(fake)
     ap.arm()
     assert fake.armed and fake.mode == 19
-    sticks = LBV150_STICKS.sticks(15.0, 0.0, 0.0, 0.0)  # half thrust ahead
+    sticks = STICKS.sticks(15.0, 0.0, 0.0, 0.0)  # half thrust ahead
     assert sticks == (500, 0, 500, 0)
     got = []
     end = time.monotonic() + 4.0  # past the autopilot's 3 s GCS failsafe: the bridge's heartbeat holds it

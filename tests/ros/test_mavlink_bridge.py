@@ -14,16 +14,20 @@ from sensor_msgs.msg import FluidPressure, Imu
 from auv_formation.mavlink import StickMap
 from auv_formation.ros.mavlink_bridge import MavlinkBridge
 from auv_formation.ros.qos import COMMAND_QOS, SENSOR_QOS
-from auv_sim.fake_ardusub import LBV150_STICKS, FakeArduSub
+from auv_formation.vehicle import load_vehicle
+from auv_sim.mavsim import MavSim, sticks_of
 from auv_sim.ros.domain import acquire_domain
 
 from .helpers import ros_context, spin_until
+
+STICKS = sticks_of(load_vehicle("lbv150"))
+"""The LBV150's stick map, which the stand-in flies by default."""
 
 pytestmark = pytest.mark.ros
 
 
 def test_the_bridge_publishes_the_controllers_sensor_topics_and_flies_its_thrust_as_sticks():
-    fake = FakeArduSub().start()
+    fake = MavSim().start()
     try:
         with ros_context() as (ctx, ex, _):
             params = [Parameter("device", value=f"tcp:127.0.0.1:{fake.port}"), Parameter("arm", value=True)]
@@ -39,7 +43,7 @@ def test_the_bridge_publishes_the_controllers_sensor_topics_and_flies_its_thrust
             ex.add_node(bridge)
             ex.add_node(probe)
             ex_node = probe.create_timer(0.04, lambda: thrust.publish(_wrench(15.0)))
-            want = LBV150_STICKS.sticks(15.0, 0.0, 0.0, 0.0)
+            want = STICKS.sticks(15.0, 0.0, 0.0, 0.0)
             assert spin_until(ex, lambda: all(len(v) > 5 for v in got.values()) and want in fake.received_sticks, 20)
             assert fake.armed and fake.mode == 19
             assert {m.header.frame_id for v in got.values() for m in v} == {"auv1/base_link_frd"}
@@ -88,7 +92,7 @@ def test_an_autopilot_that_never_answers_ends_the_bridge_with_one_line_and_exit_
 
 
 def test_an_autopilot_that_refuses_to_arm_ends_the_bridge_naming_its_reason():
-    fake = FakeArduSub(refuse_arm="Leak detected").start()
+    fake = MavSim(refuse_arm="Leak detected").start()
     try:
         r = _bridge(f"tcp:127.0.0.1:{fake.port}", "-p", "arm:=true", "-p", "wait_s:=5.0")
     finally:
