@@ -16,7 +16,7 @@ feasibility check (the speed at full thrust) all read it; a scenario names it wi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -53,6 +53,8 @@ class Vehicle:
     stick_torque: float
     source: str = ""
     """Where the numbers come from (a citation, or the identification that wrote the file)."""
+    file: str = ""
+    """The vehicle file it was read from."""
 
     def scenario_defaults(self) -> dict:
         """The scenario sections this vehicle sets unless the scenario does: the plant, the thrusters, the
@@ -142,7 +144,7 @@ def load_vehicle(ref: str = DEFAULT, near: str | Path | None = None) -> Vehicle:
     then relative to the folder ``near`` (a scenario's)."""
     path = _path(str(ref), None if near is None else Path(near))
     try:
-        return vehicle_from_dict(load_yaml(path), where=f"vehicle file {path}")
+        return replace(vehicle_from_dict(load_yaml(path), where=f"vehicle file {path}"), file=str(path))
     except ConfigError as e:
         if str(path) in str(e):
             raise

@@ -39,12 +39,11 @@ import numpy as np
 
 from auv_formation.conventions import GRAVITY, depth_to_pressure
 from auv_formation.errors import ConfigError
-from auv_formation.mavlink import GCS_SYSTEM, MANUAL, MG, StickMap
+from auv_formation.mavlink import GCS_SYSTEM, MANUAL, MG, StickMap, lat_lon_of
 from auv_formation.vehicle import Vehicle, load_vehicle
 from auv_sim.model import LBV150Params, PlantArrays, rk4_step, wrap_angle
 from auv_sim.sensors import specific_force
 
-EARTH_RADIUS_M = 6378137.0
 BASE_PORT = 5760
 """SITL's first MAVLink port; instance N adds 10 N."""
 TRUTH_PORT_OFFSET = 2
@@ -245,8 +244,7 @@ class MavSim:
 
     def lat_lng(self, x_n: float, y_e: float) -> tuple[float, float]:
         """Latitude and longitude [deg] of a point north and east of ``home`` [m] (a local tangent plane)."""
-        lat = self.home[0] + math.degrees(x_n / EARTH_RADIUS_M)
-        return lat, self.home[1] + math.degrees(y_e / (EARTH_RADIUS_M * math.cos(math.radians(self.home[0]))))
+        return lat_lon_of(self.home, x_n, y_e)
 
     def _stream(self, link: Link, now: float) -> None:
         for msg_id, interval in link.intervals.items():
@@ -255,54 +253,59 @@ class MavSim:
                 self._send(link, msg_id)
 
     def _send(self, link: Link, msg_id: int) -> None:
-        m, mav, t = self.mav, link.conn.mav, self.boot_ms()
-        tr = self.truth()
-        x_n, y_e, z_d, psi = tr["eta"]
-        vn, ve, vd = tr["v_ned"]
-        if msg_id == m.MAVLINK_MSG_ID_ATTITUDE:
-            mav.attitude_send(t, 0.0, 0.0, psi, 0.0, 0.0, tr["r"])
-        elif msg_id == m.MAVLINK_MSG_ID_SCALED_IMU2:
-            water = self.water()[0]
-            f = specific_force(self.x, self.plant.input_acceleration(self.tau), self.plant, water)[:, 0]
-            acc = [int(round(v / MG)) for v in f]
-            mav.scaled_imu2_send(t, *acc, 0, 0, int(round(tr["r"] * 1000)), 0, 0, 0)
-        elif msg_id == m.MAVLINK_MSG_ID_SCALED_PRESSURE:
-            mav.scaled_pressure_send(t, depth_to_pressure(z_d) / 100.0, 0.0, 1500)
-        elif msg_id == m.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            mav.local_position_ned_send(t, x_n, y_e, z_d, vn, ve, vd)
-        elif msg_id == m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            lat, lng = self.lat_lng(x_n, y_e)
-            cm = [int(round(100 * v)) for v in (vn, ve, vd)]
-            heading_cdeg = int(round(math.degrees(psi) % 360 * 100))
-            mav.global_position_int_send(
-                t, int(lat * 1e7), int(lng * 1e7), -int(z_d * 1000), -int(z_d * 1000), *cm, heading_cdeg
-            )
-        elif msg_id == m.MAVLINK_MSG_ID_SIMSTATE:
-            lat, lng = self.lat_lng(x_n, y_e)
-            mav.simstate_send(0.0, 0.0, psi, 0.0, 0.0, -GRAVITY, 0.0, 0.0, tr["r"], int(lat * 1e7), int(lng * 1e7))
-        elif msg_id == m.MAVLINK_MSG_ID_SIM_STATE:
-            lat, lng = self.lat_lng(x_n, y_e)
-            q = (math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2))
-            mav.sim_state_send(
-                *q,
-                0.0,
-                0.0,
-                psi,
-                0.0,
-                0.0,
-                -GRAVITY,
-                0.0,
-                0.0,
-                tr["r"],
-                lat,
-                lng,
-                -z_d,
-                0.0,
-                0.0,
-                vn,
-                ve,
-                vd,
-            )
+        send(self, link, msg_id)
+
+
+def send(sim: MavSim, link: Link, msg_id: int) -> None:
+    """Message ``msg_id`` of ``sim``'s telemetry on ``link``, from its state now (the module docstring lists them)."""
+    m, mav, t = sim.mav, link.conn.mav, sim.boot_ms()
+    tr = sim.truth()
+    x_n, y_e, z_d, psi = tr["eta"]
+    vn, ve, vd = tr["v_ned"]
+    if msg_id == m.MAVLINK_MSG_ID_ATTITUDE:
+        mav.attitude_send(t, 0.0, 0.0, psi, 0.0, 0.0, tr["r"])
+    elif msg_id == m.MAVLINK_MSG_ID_SCALED_IMU2:
+        water = sim.water()[0]
+        f = specific_force(sim.x, sim.plant.input_acceleration(sim.tau), sim.plant, water)[:, 0]
+        acc = [int(round(v / MG)) for v in f]
+        mav.scaled_imu2_send(t, *acc, 0, 0, int(round(tr["r"] * 1000)), 0, 0, 0)
+    elif msg_id == m.MAVLINK_MSG_ID_SCALED_PRESSURE:
+        mav.scaled_pressure_send(t, depth_to_pressure(z_d) / 100.0, 0.0, 1500)
+    elif msg_id == m.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+        mav.local_position_ned_send(t, x_n, y_e, z_d, vn, ve, vd)
+    elif msg_id == m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+        lat, lng = sim.lat_lng(x_n, y_e)
+        cm = [int(round(100 * v)) for v in (vn, ve, vd)]
+        heading_cdeg = int(round(math.degrees(psi) % 360 * 100))
+        mav.global_position_int_send(
+            t, int(lat * 1e7), int(lng * 1e7), -int(z_d * 1000), -int(z_d * 1000), *cm, heading_cdeg
+        )
+    elif msg_id == m.MAVLINK_MSG_ID_SIMSTATE:
+        lat, lng = sim.lat_lng(x_n, y_e)
+        mav.simstate_send(0.0, 0.0, psi, 0.0, 0.0, -GRAVITY, 0.0, 0.0, tr["r"], int(lat * 1e7), int(lng * 1e7))
+    elif msg_id == m.MAVLINK_MSG_ID_SIM_STATE:
+        lat, lng = sim.lat_lng(x_n, y_e)
+        q = (math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2))
+        mav.sim_state_send(
+            *q,
+            0.0,
+            0.0,
+            psi,
+            0.0,
+            0.0,
+            -GRAVITY,
+            0.0,
+            0.0,
+            tr["r"],
+            lat,
+            lng,
+            -z_d,
+            0.0,
+            0.0,
+            vn,
+            ve,
+            vd,
+        )
 
 
 def _pair(text: str, what: str, n: int) -> tuple[float, ...]:

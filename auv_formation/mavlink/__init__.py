@@ -49,6 +49,27 @@ MG = GRAVITY / 1000.0
 """One milli-g [m/s^2] (SCALED_IMU's unit)."""
 
 
+EARTH_RADIUS_M = 6378137.0
+"""WGS-84's equatorial radius: the local tangent plane of :func:`lat_lon_of` and :func:`north_east_of`."""
+
+
+def lat_lon_of(origin: tuple[float, float], north: float, east: float) -> tuple[float, float]:
+    """Latitude and longitude [deg] of a point ``north`` and ``east`` [m] of ``origin`` (lat, lon [deg]) on the
+    local tangent plane (good to millimetres over a fleet's few hundred metres)."""
+    lat0, lon0 = origin
+    lat = lat0 + math.degrees(north / EARTH_RADIUS_M)
+    return lat, lon0 + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+
+
+def north_east_of(origin: tuple[float, float], lat: float, lon: float) -> tuple[float, float]:
+    """:func:`lat_lon_of` inverted: metres north and east of ``origin``."""
+    lat0, lon0 = origin
+    return (
+        math.radians(lat - lat0) * EARTH_RADIUS_M,
+        math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0)),
+    )
+
+
 class LinkError(FormationError):
     """The autopilot cannot be used: it never answered, it is not a submarine, it refused to arm, or the link
     dropped (the message says which, with the autopilot's own words where it gave any)."""
@@ -169,14 +190,21 @@ class Autopilot:
     def __init__(self, device: str, wait_s: float = 10.0, clock=time.monotonic) -> None:
         mavutil = _mavutil()
         self.device, self.wait_s, self.clock = device, float(wait_s), clock
-        try:
-            self.conn = mavutil.mavlink_connection(
-                device, source_system=GCS_SYSTEM, source_component=mavutil.mavlink.MAV_COMP_ID_MISSIONPLANNER
-            )
-        except OSError as exc:
-            raise LinkError(
-                f"device = {device!r}: cannot open it ({exc}); is the autopilot (or SITL) running?"
-            ) from None
+        deadline = clock() + self.wait_s
+        while True:  # an autopilot starting beside its bridge (a SITL fleet) may not listen yet: retry
+            try:
+                self.conn = mavutil.mavlink_connection(
+                    device, source_system=GCS_SYSTEM, source_component=mavutil.mavlink.MAV_COMP_ID_MISSIONPLANNER,
+                    autoreconnect=False, retries=0,
+                )  # fmt: skip
+                break
+            except OSError as exc:
+                if clock() > deadline:
+                    raise LinkError(
+                        f"device = {device!r}: cannot open it within {self.wait_s:g} s ({exc}); is the autopilot "
+                        f"(or SITL) running?"
+                    ) from None
+                time.sleep(0.2)
         self.mav = mavutil.mavlink
         self.garbage = 0
         self.statustext: list[str] = []

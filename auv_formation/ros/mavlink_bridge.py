@@ -29,6 +29,7 @@ import time
 
 import rclpy
 from geometry_msgs.msg import TwistWithCovarianceStamped, WrenchStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import FluidPressure, Imu
@@ -86,7 +87,11 @@ class MavlinkBridge(Node):
             self.ap.arm()
         self.get_logger().info(f"{p['device']}: MANUAL{', armed' if p['arm'] else ''}")
         self.failure: LinkError | None = None
-        self.create_timer(1.0 / float(p["rate_hz"]), self._tick)
+        self.before_clock = 0
+        """Samples dropped because the node's clock had not started (sim time before the first /clock)."""
+        # Paced by the wall clock whatever the node's clock: the autopilot wants its ground station's heartbeat
+        # and sticks before a simulated clock (an autopilot fleet's /clock) starts.
+        self.create_timer(1.0 / float(p["rate_hz"]), self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_thrust(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
@@ -110,11 +115,19 @@ class MavlinkBridge(Node):
             raise rclpy.executors.ExternalShutdownException() from None
 
     def _stamp(self, s: Sample):
-        """The node clock's time of a sample stamped on the host's monotonic clock."""
+        """The node clock's time of a sample stamped on the host's monotonic clock (None before that clock
+        has started: sim time before the first /clock)."""
+        now = self.get_clock().now().nanoseconds
         age_ns = int((time.monotonic() - s.stamp) * 1e9)
-        return rclpy.time.Time(nanoseconds=self.get_clock().now().nanoseconds - max(age_ns, 0)).to_msg()
+        if now <= max(age_ns, 0):
+            return None
+        return rclpy.time.Time(nanoseconds=now - max(age_ns, 0)).to_msg()
 
     def _publish(self, s: Sample) -> None:
+        stamp = self._stamp(s)
+        if stamp is None:
+            self.before_clock += 1
+            return
         if s.stream == "imu":
             m = Imu()
             psi, rate, fx, fy, fz = s.value
@@ -130,7 +143,7 @@ class MavlinkBridge(Node):
             m = TwistWithCovarianceStamped()
             m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z = s.value
             pub = self.dvl_pub
-        m.header.stamp = self._stamp(s)
+        m.header.stamp = stamp
         m.header.frame_id = self.frame
         pub.publish(m)
         self.published[s.stream] += 1

@@ -3,6 +3,7 @@
     python -m auv_sim.bringup [--config F] [--duration S] [--realtime [--rate R]] [--out DIR]
                               [--domain-id N] [--no-bag | --bag DIR] [--no-figures] [--set KEY=VALUE ...]
                               [--restart-on-crash] [--one-process] [--stall-timeout S] [--foxglove [PORT]]
+                              [--autopilot fake|ardusub:PATH]
 
 It picks a free ROS domain id (or ``--domain-id``), prints it so tools can
 attach (``ROS_DOMAIN_ID=N ros2 topic list``), keeps discovery on this host,
@@ -32,6 +33,7 @@ from auv_formation.errors import ConfigError
 from auv_sim.bags.io import bag_folder_problem, deferring_handler
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, out_help, parse_sets, run_folder, run_main
 from auv_sim.metrics import summary
+from auv_sim.ros.autopilot_fleet import parse_autopilot
 from auv_sim.ros.domain import acquire_domain
 from auv_sim.ros.mission import MissionOptions, run_mission
 from auv_sim.scenario import load_scenario
@@ -88,6 +90,13 @@ def parser() -> argparse.ArgumentParser:
         "localhost only) for a live view; writes foxglove_layout.json for this fleet",
     )
     p.add_argument(
+        "--autopilot",
+        metavar="fake|ardusub:PATH",
+        help="fly autopilots instead of the simulator's plant, in real time: the stand-in (fake, python -m "
+        "auv_sim.mavsim) or the ArduSub SITL binary at PATH, one per vehicle with its MAVLink bridge; the "
+        "simulator node then reads their truth (docs/autopilots.md)",
+    )
+    p.add_argument(
         "--stall-timeout",
         type=float,
         default=MissionOptions.stall_timeout,
@@ -123,6 +132,11 @@ def main(args: list[str] | None = None) -> int:
         problem = bag_folder_problem(Path(ns.bag)) if ns.bag else None
         if problem:
             raise ConfigError(f"--bag {ns.bag}: {problem}")
+        autopilot = parse_autopilot(ns.autopilot) if ns.autopilot is not None else None
+        if autopilot is not None and (ns.one_process or ns.restart_on_crash):
+            raise ConfigError(
+                "--autopilot flies one controller process per vehicle: drop --one-process/--restart-on-crash"
+            )
         sc = load_scenario(ns.config, parse_sets(ns.set))
         out = run_folder(ns.out, f"{sc.name}-ros")
         lock = acquire_domain(ns.domain_id)
@@ -136,7 +150,7 @@ def main(args: list[str] | None = None) -> int:
                 )
                 print(f"recording every topic into {bag_path}", flush=True)
             opts = MissionOptions(
-                realtime=ns.realtime,
+                realtime=ns.realtime or autopilot is not None,
                 rate=ns.rate,
                 duration=ns.duration,
                 figures=not ns.no_figures,
@@ -146,6 +160,7 @@ def main(args: list[str] | None = None) -> int:
                 one_process=ns.one_process,
                 stall_timeout=ns.stall_timeout,
                 foxglove_port=ns.foxglove,
+                autopilot=autopilot,
             )
             m = run_mission(sc, out, lock.domain, opts)
         finally:

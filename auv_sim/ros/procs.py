@@ -51,12 +51,13 @@ class Fleet:
         self.procs: dict[str, subprocess.Popen] = {}
         self.commands: dict[str, list[str]] = {}
 
-    def start(self, name: str, argv: list[str], stdin=None) -> None:
+    def start(self, name: str, argv: list[str], stdin=None, cwd: Path | None = None) -> None:
         log = open(self.log_path(name), "ab")
         self.commands[name] = argv
         self.procs[name] = subprocess.Popen(
             argv,
             env=self.env,
+            cwd=cwd,
             stdin=stdin,
             stdout=log,
             stderr=subprocess.STDOUT,

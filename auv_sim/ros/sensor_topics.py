@@ -64,7 +64,8 @@ def message_class(msg_type: str):
 class SensorTopics:
     """Publishers and messages of every vehicle's sensor streams, ground truth and the current."""
 
-    def __init__(self, node, sc) -> None:
+    def __init__(self, node, sc, skip: frozenset[str] = frozenset()) -> None:
+        """``skip``: streams (by name) that others publish (an autopilot fleet's bridges: imu, dvl, depth)."""
         self.node = node
         self.n = sc.n
         self.names = [vehicle_name(i) for i in range(sc.n)]
@@ -80,6 +81,8 @@ class SensorTopics:
         self.rows: list[list] = [[] for _ in range(sc.n)]
         for i, name in enumerate(self.names):
             for s in streams.vehicle_streams(i == sc.leader):
+                if s.name in skip:
+                    continue
                 cls = message_class(s.msg_type)
                 frame = body_frame(name) if s.frame == "body" else WORLD_FRAME
                 targets = (

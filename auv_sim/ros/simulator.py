@@ -94,7 +94,17 @@ PARAMETERS = {
         "do not start until every ground-truth topic has a subscriber (a monitor that must not miss the start)",
     ),
     "exit_when_done": (True, "exit after the mission; false: keep publishing the final status until stopped"),
+    "autopilots": (
+        "",
+        "realtime only: the truth links of a fleet of autopilots (space-separated, e.g. tcp:127.0.0.1:5762 "
+        "tcp:127.0.0.1:5772), one per vehicle, whose truth replaces the physics; the node then publishes the "
+        "relative positions, USBL, proximity and ground truth from it, and the bridges the rest "
+        "(auv_sim.autopilots); empty: simulate",
+    ),
+    "origin_deg": ([59.9, 10.7], "with autopilots: latitude and longitude of the fleet frame's origin [deg]"),
 }
+BRIDGED = frozenset({"imu", "dvl", "depth"})
+"""The streams an autopilot fleet's bridges publish (:mod:`auv_formation.ros.mavlink_bridge`)."""
 
 
 class SimulatorNode(Node):
@@ -120,8 +130,8 @@ class SimulatorNode(Node):
         self.frames = [body_frame(nm) for nm in self.names]
         self.steps = int(round(self.duration * sc.controller.rate_hz))
         sub = sc.substeps if self.mode == "lockstep" else max(sc.substeps, int(p("realtime_substeps").value))
-        self.fleet = FleetPlant(sc, substeps=sub)
-        self.fleet.prepare(self.steps)
+        devices = str(p("autopilots").value).split()
+        self.fleet = _plant(sc, devices, tuple(p("origin_deg").value), self.mode, sub, self.steps)
         self.funnel = sc.controller.funnel.for_distances(sc.formation.d_star())
         self.dt_ns = int(round(1e9 / sc.controller.rate_hz))
         self.t0_ns = int(round(float(p("mission_start_s").value) * 1e9))
@@ -141,7 +151,7 @@ class SimulatorNode(Node):
         self.command_timeout = float(p("command_timeout_s").value)
         self.resend_after = float(p("resend_after_s").value)
         self.command_hold_ns = int(round(float(p("command_hold_s").value) * 1e9))
-        self.topics = SensorTopics(self, sc)
+        self.topics = SensorTopics(self, sc, skip=BRIDGED if devices else frozenset())
         self.lockstep = Lockstep(self, self.topics)
         self.clock_pub = self._publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
         self.marker_pub = self._publisher(MarkerArray, MARKERS_TOPIC, RECORD_QOS)
@@ -316,6 +326,30 @@ class SimulatorNode(Node):
         arr.header.stamp = to_time(self.t_ns)
         arr.status = [st]
         self.topics.publish(self.status_pub, arr)
+
+
+def _plant(sc: Scenario, devices: list[str], origin, mode: str, substeps: int, steps: int) -> FleetPlant:
+    """The node's plant, prepared for ``steps`` control steps: the simulated fleet, or with ``devices`` (the
+    ``autopilots`` parameter) the fleet of autopilots (:class:`auv_sim.autopilots.AutopilotPlant`), its
+    truth read once."""
+    if not devices:
+        plant = FleetPlant(sc, substeps=substeps)
+        plant.prepare(steps)
+        return plant
+    from auv_sim.autopilots import AutopilotPlant, TruthLinks  # (pymavlink, only for an autopilot fleet)
+
+    if mode != "realtime":
+        raise ConfigError("autopilots: an autopilot fleet flies in real time (its autopilots keep their own clock)")
+    if len(devices) != sc.n:
+        raise ConfigError(f"autopilots: {len(devices)} truth links for {sc.n} vehicles; give one per vehicle")
+    if len(origin) != 2:
+        raise ConfigError(f"origin_deg = {list(origin)}: needs latitude and longitude [deg]")
+    truth = TruthLinks(devices, (float(origin[0]), float(origin[1])))
+    truth.wait(30.0)
+    plant = AutopilotPlant(sc, truth, substeps=substeps)
+    plant.prepare(steps)
+    plant.read()
+    return plant
 
 
 def graph_ready(sim: SimulatorNode) -> bool:

@@ -2,6 +2,7 @@
 with one line."""
 
 import re
+from dataclasses import replace
 
 import pytest
 import yaml
@@ -45,7 +46,7 @@ def test_a_vehicle_file_beside_the_scenario_is_found_and_round_trips(tmp_path):
     (tmp_path / "rov.yaml").write_text(yaml.safe_dump(v.as_file()))
     cfg = tmp_path / "mission.yaml"
     cfg.write_text(yaml.safe_dump({**yaml.safe_load(DEFAULT_CONFIG.read_text()), "vehicle": "rov.yaml"}))
-    assert load_vehicle("rov.yaml", near=tmp_path) == v
+    assert replace(load_vehicle("rov.yaml", near=tmp_path), file="") == replace(v, file="")
     assert load_scenario(cfg).plant == LBV150Params(**v.model)
 
 

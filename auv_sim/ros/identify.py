@@ -1,0 +1,146 @@
+"""The step tests of :mod:`auv_sim.identify`, flown through the ROS topics.
+
+:func:`fly_steps` starts, on a private domain, the simulator node in process (``wait_for: none``, ideal sensors,
+still water) beside a driver node that is the only publisher of the four test vehicles' ``thrust``: at each
+step's ``/clock`` it publishes every vehicle's input of that step, stamped with it, and the step is flown
+once the simulator holds all four; the driver records the test vehicles' ``dvl`` (surge, sway, heave) and
+``imu`` (yaw rate). Vehicle 0 flies surge, 1 sway, 2 heave, 3 yaw (:data:`auv_sim.identify.AXES`); the fifth
+of the paper's fleet idles.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import TwistWithCovarianceStamped, WrenchStamped
+from rclpy.context import Context
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+
+from auv_formation.conventions import Topics, body_frame
+from auv_formation.errors import ConfigError
+from auv_formation.ros.executor import make_executor, spin_until
+from auv_formation.ros.qos import CLOCK_QOS, COMMAND_QOS, SENSOR_QOS
+from auv_formation.vehicle import Vehicle
+from auv_sim.identify import AXES, staircase
+from auv_sim.ros.domain import acquire_domain
+from auv_sim.ros.params import ros_parameters
+from auv_sim.scenario import load_scenario
+
+WAIT_S = 20.0
+"""Wall time [s] a step may take to be answered before the identification gives up."""
+
+
+def _inputs(vehicle: Vehicle, hold: float, dt: float) -> np.ndarray:
+    """(4, K): each test vehicle's input on its own axis (surge, sway, heave [N], yaw [N m])."""
+    limits = (*vehicle.max_force, vehicle.max_torque)
+    return np.stack([staircase(limits[k], hold, dt) for k in range(4)])
+
+
+class Driver:
+    """The driver node: the test vehicles' thrust at each step, and what their sensors read back."""
+
+    def __init__(self, ctx: Context, inputs: np.ndarray, t0_ns: int, dt_ns: int) -> None:
+        self.node = rclpy.create_node("identify", context=ctx)
+        self.inputs, self.t0_ns, self.dt_ns = inputs, t0_ns, dt_ns
+        self.names = [f"auv{i}" for i in range(4)]
+        self.pubs = [self.node.create_publisher(WrenchStamped, Topics(nm).thrust, COMMAND_QOS) for nm in self.names]
+        self.readings: list[dict[int, float]] = [{} for _ in range(4)]
+        """Per test vehicle: stamp [ns] -> its axis's velocity [m/s, rad/s]."""
+        for i, nm in enumerate(self.names[:3]):
+            self.node.create_subscription(
+                TwistWithCovarianceStamped, f"/{nm}/dvl", self._keep(i, lambda m, i=i: _axis(m.twist.twist.linear, i)),
+                SENSOR_QOS,
+            )  # fmt: skip
+        self.node.create_subscription(Imu, "/auv3/imu", self._keep(3, lambda m: m.angular_velocity.z), SENSOR_QOS)
+        self.node.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+
+    def _keep(self, i: int, value):
+        def callback(msg) -> None:
+            self.readings[i][msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = float(value(msg))
+
+        return callback
+
+    def _on_clock(self, msg: Clock) -> None:
+        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        k = (ns - self.t0_ns) // self.dt_ns
+        K = self.inputs.shape[1]
+        if (ns - self.t0_ns) % self.dt_ns or not 0 <= k <= K:
+            return  # a physics substep's clock, or past the tests (the final step, K, answered with nothing)
+        for i, pub in enumerate(self.pubs):
+            w = WrenchStamped()
+            w.header.stamp, w.header.frame_id = msg.clock, body_frame(self.names[i])
+            value = float(self.inputs[i, k]) if k < K else 0.0
+            if i == 3:
+                w.wrench.torque.z = value
+            else:
+                setattr(w.wrench.force, "xyz"[i], value)
+            pub.publish(w)
+
+
+def _axis(v, i: int) -> float:
+    return (v.x, v.y, v.z)[i]
+
+
+def fly_steps(vehicle: Vehicle, hold: float, autopilot, out: Path) -> tuple[dict, float]:
+    """Fly the step tests of ``vehicle``; per axis name (input (K,), velocity at each step's start (K + 1,)) and
+    the control period [s]."""
+    if autopilot is not None:
+        raise ConfigError(
+            "--autopilot: identification through autopilots is not built yet (docs/autopilots.md says what "
+            "exists); identify on the project's simulator (no --autopilot)"
+        )
+    probe = load_scenario(None, {"vehicle": vehicle.file})
+    dt = probe.control_period
+    inputs = _inputs(vehicle, hold, dt)
+    K = inputs.shape[1]
+    still = {"min_speed_mps": 0.0, "max_speed_mps": 0.0}
+    # Physics at 4 steps a control period: the yaw's quadratic damping at full torque is stiffer than one RK4 step
+    # at 25 Hz holds (2 |N_rr| r / I_z = 78 1/s for the LBV150 at 0.6 rad/s).
+    rate = 4 * probe.controller.rate_hz
+    sc = load_scenario(None, {"vehicle": vehicle.file, "duration_s": K * dt, "current": still, "physics_rate_hz": rate})
+    params = dict(ros_parameters(sc, lockstep=True)["/simulator"]["ros__parameters"], wait_for="none")
+    lock = acquire_domain()
+    ctx = Context()
+    rclpy.init(args=[], context=ctx, domain_id=lock.domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        from rclpy.parameter import Parameter
+
+        from auv_sim.ros.simulator import SimulatorNode
+
+        overrides = [Parameter(k, value=v) for k, v in {"use_sim_time": True, **params}.items()]
+        sim = SimulatorNode(scenario=sc, context=ctx, parameter_overrides=overrides)
+        driver = Driver(ctx, inputs, sim.t0_ns, sim.dt_ns)
+        ex = make_executor(ctx)
+        for node in (sim, driver.node):
+            ex.add_node(node)
+        if not spin_until(ex, lambda: all(p.get_subscription_count() for p in driver.pubs), WAIT_S):
+            raise ConfigError("identify: the simulator's thrust subscriptions did not match within 20 s")
+        while not sim.finished:
+            sim.publish_step(lockstep=False)
+            stamp = sim.t_ns
+            if not spin_until(ex, lambda stamp=stamp: bool(np.all(sim.cmd_stamp[:4] == stamp)), WAIT_S):
+                raise ConfigError(f"identify: no answer to the step at t = {sim.mission_time:.2f} s within 20 s")
+            if sim.k == sim.steps:
+                sim.k += 1
+                break
+            sim.advance()
+        spin_until(ex, lambda: all(len(r) > K for r in driver.readings), 5.0)
+        stamps = sim.t0_ns + sim.dt_ns * np.arange(K + 1)
+        runs = {}
+        for i, (name, *_) in enumerate(AXES):
+            got = driver.readings[i]
+            missing = [int(s) for s in stamps if int(s) not in got]
+            if missing:
+                raise ConfigError(f"identify: vehicle {i} ({name}) missed {len(missing)} of its {K + 1} readings")
+            runs[name] = (inputs[i], np.array([got[int(s)] for s in stamps]))
+        ex.shutdown()
+        for node in (sim, driver.node):
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        lock.release()
+    return runs, dt
