@@ -30,10 +30,12 @@ from auv_sim.scenario import Scenario
 
 ORIGIN = (59.9, 10.7)
 """The fleet frame's origin (lat, lon [deg]): where ``../shared/FIELD_NOTES.md``'s SITL runs were homed."""
-TRUTH_HZ = 50.0
-"""The rate the truth is asked for [Hz] (twice the control rate)."""
+TRUTH_HZ = 25.0
+"""The rate the truth is asked for [Hz] (the control rate: the node reads it once a control step)."""
 TRUTH_SYSTEM = 254
 """The system id this reader uses (not the ground station's 255, whose sticks ArduSub obeys)."""
+SMOOTHING_S = 0.5
+"""Time constant [s] with which the dead-reckoned true position follows the autopilot's quantized fixes."""
 SIM_STATE = 108
 SIMSTATE = 164
 
@@ -64,6 +66,8 @@ class TruthLinks:
         self.motion: list = [None] * len(devices)
         """Per autopilot its newest SIM_STATE (altitude, velocity, yaw rate)."""
         self.received = [0] * len(devices)
+        self.position: list[tuple[np.ndarray, float] | None] = [None] * len(devices)
+        """Per autopilot its smoothed position (north, east [m]) and the monotonic time [s] it holds for."""
         self._asked = -math.inf
 
     def ask(self) -> None:
@@ -79,15 +83,32 @@ class TruthLinks:
                     link.mav.command_long_send(1, 1, 511, 0, msg_id, 1e6 / TRUTH_HZ, 0, 0, 0, 0, 0)
 
     def poll(self) -> None:
-        """Read what every link holds; keep the newest of each message."""
+        """Read what every link holds; keep the newest of each message, and fold each position into the
+        vehicle's smoothed position (:meth:`_fold`)."""
         self.ask()
         for k, link in enumerate(self.links):
             while (msg := link.recv_match(type=["SIMSTATE", "SIM_STATE"], blocking=False)) is not None:
                 if msg.get_type() == "SIMSTATE":
                     self.latest[k] = msg
                     self.received[k] += 1
+                    self._fold(k, msg, time.monotonic())
                 else:
                     self.motion[k] = msg
+
+    def _fold(self, k: int, msg, now: float) -> None:
+        """Vehicle k's position (north, east [m]) as of ``now``: the previous one moved by the true velocity over
+        ground (SIM_STATE's, float) and pulled towards this fix with :data:`SMOOTHING_S`. The fixes come in
+        1e-7 deg (1.1 cm north, 0.6 cm east here), whose steps a relative position would otherwise carry."""
+        fix = np.array(north_east_of(self.origin, msg.lat * 1e-7, msg.lng * 1e-7))
+        m = self.motion[k]
+        prev = self.position[k]
+        if prev is None or m is None:
+            self.position[k] = (fix, now)
+            return
+        p, t = prev
+        dt = max(now - t, 0.0)
+        p = p + np.array([float(m.vn), float(m.ve)]) * dt
+        self.position[k] = (p + (fix - p) * -math.expm1(-dt / SMOOTHING_S), now)
 
     def wait(self, timeout_s: float) -> None:
         """Until every autopilot has sent its truth once (an autopilot that never does is a ConfigError)."""
@@ -106,10 +127,15 @@ class TruthLinks:
         newest truth, the velocity relative to ``water`` (2, n) [m/s, north, east]; a vehicle without truth
         yet keeps its row of ``x``."""
         out = x.copy()
+        now = time.monotonic()
         for i, (p, m) in enumerate(zip(self.latest, self.motion, strict=True)):
-            if p is None or m is None:
+            if p is None or m is None or self.position[i] is None:
                 continue
-            north, east = north_east_of(self.origin, p.lat * 1e-7, p.lng * 1e-7)
+            # the smoothed position moved on to now: the autopilots' streams reach here out of phase, each up
+            # to a period old, and a relative position of two positions of different ages is off by their
+            # speed times the difference
+            pos, t = self.position[i]
+            north, east = pos + np.array([float(m.vn), float(m.ve)]) * max(now - t, 0.0)
             psi = float(p.yaw)
             c, s = math.cos(psi), math.sin(psi)
             vn, ve = float(m.vn) - water[0, i], float(m.ve) - water[1, i]

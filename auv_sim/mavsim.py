@@ -17,13 +17,16 @@ SERIAL1: the sensing stand-in reads the truth there). On each link:
 * MANUAL_CONTROL from system 255 only (ArduSub's SYSID_MYGCS), in MANUAL mode and armed: the sticks are the
   thrust, ``tau = StickMap.wrench(sticks)`` of the vehicle file's stick map, within its thrusters' limits,
   held until the next; anything else flies with idle thrusters;
-* telemetry on request: ATTITUDE, SCALED_IMU2 (specific force, mG), SCALED_PRESSURE (hPa),
+* telemetry on request: ATTITUDE, SCALED_IMU2 (the mean specific force since its last report, mG, as a
+  filtered IMU gives it), SCALED_PRESSURE (hPa),
   LOCAL_POSITION_NED and GLOBAL_POSITION_INT (position and velocity over ground), and the truth as SITL
   sends it: SIMSTATE (latitude, longitude, attitude) and SIM_STATE (also altitude and velocity over ground);
   positions are latitude and longitude around ``home`` (a local tangent plane), each message stamped with
   its boot time;
 * ``--config`` and ``--epoch``: the water moves with that scenario's current (its seed), at the time since
   the shared epoch (so a fleet of stand-ins meets one current); else still water;
+* ``--hold``: the vehicle stays at rest over ground at its start until its ground station's first thrust (a
+  vehicle held on its station while the rest of its fleet boots);
 * ``garbage_hz``: that many bursts of random bytes a second, written between the messages.
 """
 
@@ -71,6 +74,8 @@ class Link:
         self.intervals: dict[int, float] = {}
         """Streamed message id -> interval [s]."""
         self.due: dict[int, float] = {}
+        self.imu: tuple[float, np.ndarray] | None = None
+        """When the accelerometer last reported on this link, and the velocity over ground then (NED [m/s])."""
 
 
 class MavSim:
@@ -94,6 +99,7 @@ class MavSim:
         start: tuple[float, float, float, float] = (0.0, 0.0, 10.0, 0.0),
         current=None,
         epoch: float | None = None,
+        hold: bool = False,
     ) -> None:
         from pymavlink import mavutil
 
@@ -115,6 +121,10 @@ class MavSim:
         self.current, self.epoch = current, epoch
         """An :class:`auv_sim.current.OceanCurrent` and the unix time its clock starts at (None: still water)."""
         self.mode, self.armed = 0, False
+        self.released = not hold
+        """Whether the vehicle flies: ``hold`` keeps it at rest over ground at its start, as a vehicle held on
+        its station, until the first thrust from its ground station (a fleet then starts from rest, as the
+        simulator's does, instead of drifting with the current while the rest of the fleet boots)."""
         self.manual_from: list[int] = []
         """The system id of each MANUAL_CONTROL received (the tests check who was obeyed)."""
         self.received_sticks: list[tuple[int, int, int, int]] = []
@@ -173,7 +183,10 @@ class MavSim:
             if self.garbage_hz and now >= next_garbage:
                 self.conn.write(bytes(self._rng.integers(0, 256, 40, dtype=np.uint8)))
                 next_garbage += 1.0 / self.garbage_hz
-            time.sleep(0.002)
+            # Until the next physics step (what arrives meanwhile acts from that step on, as it would have): a
+            # fleet of stand-ins polling faster takes the CPU its controllers need.
+            wake = min(next_step, next_hb, next_garbage if self.garbage_hz else math.inf)
+            time.sleep(min(max(wake - time.monotonic(), 0.0), dt))
 
     def water(self, dt: float = 0.0) -> np.ndarray:
         """The water's velocity over ground (north, east) [m/s] at the RK4 stages of a step of ``dt`` from now
@@ -186,6 +199,11 @@ class MavSim:
         return out
 
     def _step(self, dt: float) -> None:
+        if not self.released:  # held on its station: at rest over ground, moving with nothing
+            w = self.water()[0, :, 0]
+            c, s = math.cos(self.x[3, 0]), math.sin(self.x[3, 0])
+            self.x[4:8, 0] = (-(c * w[0] + s * w[1]), s * w[0] - c * w[1], 0.0, 0.0)
+            return
         self.x = rk4_step(0.0, self.x, dt, self.plant.input_acceleration(self.tau), self.plant, self.water(dt))
         self.x[3] = wrap_angle(self.x[3])
 
@@ -203,6 +221,7 @@ class MavSim:
                 self.received_sticks.append(sticks)
                 tau = np.array(self.stick_map.wrench(sticks), dtype=float).reshape(4, 1)
                 self.tau = np.clip(tau, -self._limit, self._limit)
+                self.released = self.released or sticks != StickMap.NEUTRAL
 
     def _command(self, link: Link, msg) -> None:
         m, mav = self.mav, link.conn.mav
@@ -242,6 +261,22 @@ class MavSim:
         v = (c * x[4] - s * x[5] + wn, s * x[4] + c * x[5] + we, x[6])
         return {"eta": tuple(float(a) for a in x[:4]), "v_ned": v, "r": float(x[7])}
 
+    def mean_specific_force(self, link: Link) -> tuple[float, float, float]:
+        """What the accelerometer reports on ``link`` now [m/s^2, FRD]: the mean specific force since its last
+        report there (the change of the velocity over ground over that interval, in today's body axes, gravity
+        removed), as an IMU's delta-velocity or its low-pass filter gives it; the first report, the
+        instantaneous one."""
+        now, tr = time.monotonic(), self.truth()
+        v = np.array(tr["v_ned"])
+        last = link.imu
+        link.imu = (now, v)
+        if last is None or now - last[0] <= 0.0:
+            f = specific_force(self.x, self.plant.input_acceleration(self.tau), self.plant, self.water()[0])[:, 0]
+            return tuple(float(a) for a in f)
+        a = (v - last[1]) / (now - last[0])
+        c, s = math.cos(tr["eta"][3]), math.sin(tr["eta"][3])
+        return (c * a[0] + s * a[1], c * a[1] - s * a[0], a[2] - GRAVITY)
+
     def lat_lng(self, x_n: float, y_e: float) -> tuple[float, float]:
         """Latitude and longitude [deg] of a point north and east of ``home`` [m] (a local tangent plane)."""
         return lat_lon_of(self.home, x_n, y_e)
@@ -265,9 +300,7 @@ def send(sim: MavSim, link: Link, msg_id: int) -> None:
     if msg_id == m.MAVLINK_MSG_ID_ATTITUDE:
         mav.attitude_send(t, 0.0, 0.0, psi, 0.0, 0.0, tr["r"])
     elif msg_id == m.MAVLINK_MSG_ID_SCALED_IMU2:
-        water = sim.water()[0]
-        f = specific_force(sim.x, sim.plant.input_acceleration(sim.tau), sim.plant, water)[:, 0]
-        acc = [int(round(v / MG)) for v in f]
+        acc = [int(round(v / MG)) for v in sim.mean_specific_force(link)]
         mav.scaled_imu2_send(t, *acc, 0, 0, int(round(tr["r"] * 1000)), 0, 0, 0)
     elif msg_id == m.MAVLINK_MSG_ID_SCALED_PRESSURE:
         mav.scaled_pressure_send(t, depth_to_pressure(z_d) / 100.0, 0.0, 1500)
@@ -343,6 +376,7 @@ def build(ns: argparse.Namespace) -> MavSim:
         start=(0.0, 0.0, ns.depth, math.radians(ns.heading)),
         current=current,
         epoch=epoch,
+        hold=ns.hold,
     )
 
 
@@ -357,6 +391,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--heading", type=float, default=0.0, help="start heading [deg] (default 0)")
     parser.add_argument("--config", help="a scenario whose current moves the water (with --epoch)")
     parser.add_argument("--epoch", type=float, help="unix time [s] at which the scenario's current starts")
+    parser.add_argument(
+        "--hold", action="store_true", help="keep the vehicle at rest over ground until its first thrust"
+    )
     parser.add_argument("--device", help="the bridge's link instead of -I's (pymavlink's spelling, e.g. tcpin:...)")
     parser.add_argument("--refuse-arm", metavar="TEXT", help="refuse to arm, saying TEXT in a STATUSTEXT")
     parser.add_argument("--garbage-hz", type=float, default=0.0, help="bursts of random bytes a second (default 0)")

@@ -43,7 +43,7 @@ MANUAL = 19
 """ArduSub's MANUAL mode (custom_mode): MANUAL_CONTROL goes straight to the motor mixer."""
 GCS_SYSTEM = 255
 """The system id the bridge speaks as (ArduSub's SYSID_MYGCS default)."""
-TELEMETRY_HZ = {"ATTITUDE": 50.0, "SCALED_IMU2": 50.0, "SCALED_PRESSURE": 10.0, "GLOBAL_POSITION_INT": 10.0}
+TELEMETRY_HZ = {"ATTITUDE": 50.0, "SCALED_IMU2": 50.0, "SCALED_PRESSURE": 10.0, "GLOBAL_POSITION_INT": 25.0}
 """What the bridge asks for, and how often [Hz]."""
 MG = GRAVITY / 1000.0
 """One milli-g [m/s^2] (SCALED_IMU's unit)."""

@@ -7,7 +7,7 @@ The protocol is :mod:`auv_formation.mavlink` (no ROS); this node only moves its 
 
 Parameters: ``device`` (pymavlink's spelling: ``tcp:``, ``udp:``/``udpin:``, ``udpout:``, a serial port),
 ``arm`` (arm once MANUAL is set; default false), ``wait_s`` (the bound of every wait on the autopilot, 10),
-``hold_s`` (thrust older than this gives neutral sticks, 0.5), ``rate_hz`` (sticks and telemetry, 50),
+``hold_s`` (thrust older than this gives neutral sticks, 0.5), ``rate_hz`` (sticks, attitude and accelerometer, 50),
 ``vehicle`` (a vehicle class or file, :mod:`auv_formation.vehicle`; ``lbv150``) whose stick map (the force and
 torque at full stick) the node uses, unless ``max_force_n`` (3 numbers [N]) or ``max_torque_nm`` override it.
 
@@ -30,17 +30,22 @@ import time
 import rclpy
 from geometry_msgs.msg import TwistWithCovarianceStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import FluidPressure, Imu
 
 from auv_formation.conventions import body_frame, yaw_to_quaternion
 from auv_formation.errors import ConfigError, FormationError
-from auv_formation.mavlink import Autopilot, LinkError, Sample, StickMap
+from auv_formation.mavlink import TELEMETRY_HZ, Autopilot, LinkError, Sample, StickMap
 from auv_formation.ros.executor import make_executor, spin
 from auv_formation.ros.qos import COMMAND_QOS, SENSOR_QOS
 from auv_formation.vehicle import DEFAULT as DEFAULT_VEHICLE
 from auv_formation.vehicle import load_vehicle
+
+CLOSE_WAIT_S = 2.0
+"""The longest wait on exit for the autopilot's disarmed HEARTBEAT [s] (a supervisor's SIGTERM follows 3 s after
+its SIGINT)."""
 
 
 class MavlinkBridge(Node):
@@ -81,7 +86,8 @@ class MavlinkBridge(Node):
         self.published = {"imu": 0, "depth": 0, "dvl": 0}
         self.ap = autopilot or Autopilot(str(p["device"]), wait_s=float(p["wait_s"]))
         self.ap.wait_heartbeat()
-        self.ap.request_telemetry()
+        rate = float(p["rate_hz"])  # attitude and accelerometer at the bridge's rate, the rest as TELEMETRY_HZ
+        self.ap.request_telemetry({**TELEMETRY_HZ, "ATTITUDE": rate, "SCALED_IMU2": rate})
         self.ap.set_manual()
         if p["arm"]:
             self.ap.arm()
@@ -149,8 +155,10 @@ class MavlinkBridge(Node):
         self.published[s.stream] += 1
 
     def close(self) -> None:
-        """Neutral sticks, disarm (if armed), close the link; a dead link is left as it is."""
+        """Neutral sticks, disarm (if armed, waiting at most :data:`CLOSE_WAIT_S`), close the link; a dead link
+        is left as it is."""
         try:
+            self.ap.wait_s = min(self.ap.wait_s, CLOSE_WAIT_S)
             self.ap.send_sticks(StickMap.NEUTRAL)
             if self.ap.armed:
                 self.ap.arm(False)
@@ -159,13 +167,20 @@ class MavlinkBridge(Node):
         self.ap.close()
 
 
+def _one_line(exc: Exception) -> str:
+    if isinstance(exc, InvalidParameterTypeException):  # e.g. -p rate_hz:=25 where a float is declared
+        text = str(exc).split(":")[0]  # "Trying to set parameter 'rate_hz' to '25' of type 'INTEGER', expecting ..."
+        return f"{text}; give the declared type (a double as 25.0, a boolean as true)"
+    return str(exc)
+
+
 def main(args: list[str] | None = None) -> int:
     argv = list(args if args is not None else sys.argv)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = MavlinkBridge()
-    except FormationError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except (FormationError, InvalidParameterTypeException) as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     code = 0

@@ -2,7 +2,8 @@
 autopilot per vehicle, homed at the vehicle's initial position, and its MAVLink bridge.
 
 * ``fake``: the stand-in :mod:`auv_sim.mavsim` (``-I N``, the scenario's vehicle class, starting at the
-  scenario's initial depth and heading, the water moving with the scenario's current on the fleet's clock).
+  scenario's initial depth and heading, the water moving with the scenario's current on the fleet's clock,
+  each vehicle held at rest over ground until its controller's first thrust, as the simulator's start).
 * ``ardusub:PATH``: the ArduSub SITL binary at PATH (built outside this repository:
   ``../shared/FIELD_NOTES.md``), ``--model vectored -I N --home LAT,LON,0,HDG`` with the parameter defaults of
   its own tree (``Tools/autotest/default_params/sub.parm``) and ``ARMING_CHECK 0``, each in its own working
@@ -29,6 +30,10 @@ from auv_sim.autopilots import ORIGIN
 from auv_sim.mavsim import ports
 from auv_sim.scenario import Scenario
 
+BRIDGE_HZ = 25.0
+"""The bridges' rate (sticks, attitude, accelerometer) in a fleet on one machine: the control rate, not the 50 Hz
+a vehicle's own computer affords (five bridges at 50 Hz beside their autopilots and controllers left the
+controllers short of CPU on 2 cores: steps answered late, velocity funnels left)."""
 SITL_PARAMS = "ARMING_CHECK 0\n"
 """What the fleet adds to SITL's defaults: arming without its pre-arm checks (no GPS, no calibration)."""
 
@@ -93,7 +98,7 @@ class AutopilotFleet:
             scenario = self.sc.write_merged(cwd / "scenario.yaml")
             argv = [sys.executable, "-m", "auv_sim.mavsim", "-I", str(i), "--vehicle", self.vehicle_ref()]
             argv += ["--home", f"{lat:.9f},{lon:.9f}", "--depth", f"{self.x0[2, i]:.6f}", "--heading", f"{heading:.6f}"]
-            return argv + ["--config", str(scenario), "--epoch", f"{epoch:.6f}"], cwd
+            return argv + ["--config", str(scenario), "--epoch", f"{epoch:.6f}", "--hold"], cwd
         extra = cwd / "fleet.parm"
         extra.write_text(SITL_PARAMS)
         defaults = f"{sitl_defaults(self.kind.path)},{extra}"
@@ -120,6 +125,8 @@ class AutopilotFleet:
             "arm:=true",
             "-p",
             "wait_s:=60.0",
+            "-p",
+            f"rate_hz:={BRIDGE_HZ:.1f}",
             "-p",
             f"vehicle:={self.vehicle_ref()}",
         ]

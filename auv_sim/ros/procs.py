@@ -122,9 +122,9 @@ class Fleet:
             return ""
         return "\n".join("    " + s for s in text[-lines:])
 
-    def stop(self, grace_s: float = 3.0, hung: Iterable[str] = ()) -> None:
-        """SIGINT, then SIGTERM, then SIGKILL: nothing this bringup started survives it. The ``hung``
-        processes (after a stall) are SIGKILLed at once."""
+    def stop(self, grace_s: float = 3.0, hung: Iterable[str] = (), only: Iterable[str] | None = None) -> None:
+        """SIGINT, then SIGTERM, then SIGKILL: nothing this bringup started survives it (or, with ``only``,
+        none of those processes). The ``hung`` processes (after a stall) are SIGKILLed at once."""
         for name in hung:
             p = self.procs.get(name)
             if p is not None and p.poll() is None:
@@ -132,7 +132,8 @@ class Fleet:
                     os.killpg(p.pid, signal.SIGKILL)
                 except ProcessLookupError:
                     pass
-        live = [p for p in self.procs.values() if p.poll() is None]
+        names = set(self.procs) if only is None else set(only)
+        live = [p for name, p in self.procs.items() if name in names and p.poll() is None]
         for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
             for p in live:
                 if p.poll() is None:

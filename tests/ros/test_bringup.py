@@ -4,6 +4,7 @@ import json
 import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -304,3 +305,35 @@ def test_one_process_bringup_puts_every_controller_in_one_process_and_meets_the_
     assert set(json.loads((out / "pids.json").read_text())) == {"controllers", "simulator"}
     assert {f"/auv{i}/controller" for i in range(5)} <= set(m["graph_nodes"])
     assert m["funnel_violations"] == 0
+
+
+def _port_open(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+@pytest.mark.wall_clock
+def test_a_fleet_of_stand_in_autopilots_flies_the_mission_through_bridges_and_leaves_nothing_behind(tmp_path):
+    # Real time (the autopilots keep their own clock): 40 s of the paper's mission from its 20 s hold, judged
+    # from the autopilots' truth; the whole mission is measured in docs/autopilots.md.
+    out = tmp_path / "ap"
+    p = bringup("--autopilot", "fake", "--out", str(out), "--duration", "40")
+    stdout, err = p.communicate(timeout=400)
+    m = json.loads((out / "metrics.json").read_text())
+    assert p.returncode == 0 and m["spec"]["passed"], stdout[-3000:] + err[-2000:]
+    assert m["mode"] == "realtime" and m["funnel_violations"] == 0 and m["velocity_funnel_violations"] == 0
+    pids = json.loads((out / "pids.json").read_text())
+    assert {f"autopilot{i}" for i in range(5)} | {f"bridge{i}" for i in range(5)} <= set(pids)
+    assert not [name for name, pid in pids.items() if alive(pid)]
+    assert not any(_port_open(5760 + 10 * i) or _port_open(5762 + 10 * i) for i in range(5))
+    folder = Path(
+        next(line for line in stdout.splitlines() if "autopilots (in " in line).split("(in ")[1].split(")")[0]
+    )
+    assert not folder.exists()
+
+
+def test_an_autopilot_that_is_neither_fake_nor_an_executable_is_refused_with_one_line(tmp_path):
+    p = bringup("--autopilot", "ardusub:/nonexistent/ardusub", "--out", str(tmp_path / "bad"))
+    _, err = p.communicate(timeout=120)
+    lines = err.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and "neither 'fake' nor ardusub:PATH" in lines[0], err

@@ -48,6 +48,9 @@ def test_the_bridge_publishes_the_controllers_sensor_topics_and_flies_its_thrust
             assert fake.armed and fake.mode == 19
             assert {m.header.frame_id for v in got.values() for m in v} == {"auv1/base_link_frd"}
             assert abs(got["imu"][-1].linear_acceleration.z + 9.8) < 0.2 and got["pressure"][-1].fluid_pressure > 1e5
+            # From the ROS graph: the bridge reads its own vehicle's thrust and nothing else (decentralized).
+            subs = {name for name, _ in probe.get_subscriber_names_and_types_by_node("mavlink_bridge", "/auv1")}
+            assert subs - {"/parameter_events"} == {"/auv1/thrust"}, subs
             # The commands stop: after hold_s the sticks go neutral.
             probe.destroy_timer(ex_node)
             assert spin_until(ex, lambda: bridge.neutral_since is not None, 5)
