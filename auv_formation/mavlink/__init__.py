@@ -324,10 +324,30 @@ class Autopilot:
             raise LinkError(f"device = {self.device!r}: the autopilot refused MANUAL mode (result {result})")
         self._until("no HEARTBEAT in MANUAL mode", lambda m: m.get_type() == "HEARTBEAT" and self.custom_mode == MANUAL)
 
-    def arm(self, arm: bool = True) -> None:
-        """Arm (or disarm) and wait until the HEARTBEAT says so; a refusal names the autopilot's reason."""
-        result = self._command(self.mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
+    def wait_telemetry(self, streams: tuple[str, ...] = ("imu", "depth", "dvl")) -> list[Sample]:
+        """Read until a sample of every one of ``streams`` has come (at most ``wait_s``): an autopilot whose
+        sensors stream is up. ArduSub SITL asked to arm within about a second of its boot never answered
+        that or any later arming command; once its telemetry flows it arms. Returns the samples read."""
+        got: list[Sample] = []
+        end = self.clock() + self.wait_s
+        while not set(streams) <= {s.stream for s in got}:
+            if self.clock() > end:
+                missing = sorted(set(streams) - {s.stream for s in got})
+                raise LinkError(f"device = {self.device!r}: no {', '.join(missing)} telemetry within {self.wait_s:g} s")
+            got += self.samples(0.1)
+        return got
+
+    def arm(self, arm: bool = True, retry_s: float = 0.0) -> None:
+        """Arm (or disarm) and wait until the HEARTBEAT says so; a refusal names the autopilot's reason. With
+        ``retry_s`` a refusal is asked again each second for that long (an autopilot still booting, as SITL
+        for its first seconds, refuses what it accepts later)."""
         what = "arm" if arm else "disarm"
+        end = self.clock() + retry_s
+        while True:
+            result = self._command(self.mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
+            if result == self.mav.MAV_RESULT_ACCEPTED or self.clock() + 1.0 > end:
+                break
+            self.samples(1.0)
         if result != self.mav.MAV_RESULT_ACCEPTED:
             self.samples(0.3)  # its reason, in STATUSTEXT, may follow the acknowledgement
             said = f": {' | '.join(self.statustext[-3:])}" if self.statustext else ""

@@ -8,6 +8,7 @@ The protocol is :mod:`auv_formation.mavlink` (no ROS); this node only moves its 
 Parameters: ``device`` (pymavlink's spelling: ``tcp:``, ``udp:``/``udpin:``, ``udpout:``, a serial port),
 ``arm`` (arm once MANUAL is set; default false), ``wait_s`` (the bound of every wait on the autopilot, 10),
 ``hold_s`` (thrust older than this gives neutral sticks, 0.5), ``rate_hz`` (sticks, attitude and accelerometer, 50),
+``arm_retry_s`` (how long a refused arming is asked again, each second: an autopilot still booting; 0),
 ``vehicle`` (a vehicle class or file, :mod:`auv_formation.vehicle`; ``lbv150``) whose stick map (the force and
 torque at full stick) the node uses, unless ``max_force_n`` (3 numbers [N]) or ``max_torque_nm`` override it.
 
@@ -60,6 +61,7 @@ class MavlinkBridge(Node):
             "hold_s": 0.5,
             "rate_hz": 50.0,
             "vehicle": DEFAULT_VEHICLE,
+            "arm_retry_s": 0.0,
         }
         for k, v in p.items():
             p[k] = self.declare_parameter(k, v).value
@@ -90,7 +92,8 @@ class MavlinkBridge(Node):
         self.ap.request_telemetry({**TELEMETRY_HZ, "ATTITUDE": rate, "SCALED_IMU2": rate})
         self.ap.set_manual()
         if p["arm"]:
-            self.ap.arm()
+            self.ap.wait_telemetry()  # its sensors up first (docs/autopilots.md: SITL asked too early never arms)
+            self.ap.arm(retry_s=float(p["arm_retry_s"]))
         self.get_logger().info(f"{p['device']}: MANUAL{', armed' if p['arm'] else ''}")
         self.failure: LinkError | None = None
         self.before_clock = 0

@@ -21,6 +21,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,10 +127,23 @@ class AutopilotFleet:
             "-p",
             "wait_s:=60.0",
             "-p",
+            "arm_retry_s:=60.0",
+            "-p",
             f"rate_hz:={BRIDGE_HZ:.1f}",
             "-p",
             f"vehicle:={self.vehicle_ref()}",
         ]
+
+    def start(self, fleet, say) -> None:
+        """One autopilot per vehicle (each in its folder), then its bridge, as processes of ``fleet``
+        (:class:`auv_sim.ros.procs.Fleet`); ``say`` tells the user."""
+        epoch = time.time()
+        for i in range(self.sc.n):
+            argv, cwd = self.autopilot(i, epoch)
+            fleet.start(f"autopilot{i}", argv, cwd=cwd)
+        for i in range(self.sc.n):
+            fleet.start(f"bridge{i}", self.bridge(i))
+        say(f"started {self.sc.n} {self.kind.name} autopilots (in {self.folder}) and their bridges")
 
     def close(self) -> None:
         shutil.rmtree(self.folder, ignore_errors=True)

@@ -196,7 +196,7 @@ class Mission:
         if opts.bag_path is not None:
             self._start_recorder()
         if self.autopilots is not None:
-            self._start_autopilots()
+            self.autopilots.start(self.fleet, self.say)
         py = sys.executable
         if opts.one_process:
             names = [f"auv{i}" for i in range(sc.n)]
@@ -227,18 +227,6 @@ class Mission:
         self.say("graph connected; flying the mission")
         if opts.foxglove_port is not None:
             self._start_foxglove()
-
-    def _start_autopilots(self) -> None:
-        """One autopilot per vehicle (the stand-in or SITL, each in its folder), then its bridge."""
-        ap, epoch = self.autopilots, time.time()
-        for i in range(self.sc.n):
-            argv, cwd = ap.autopilot(i, epoch)
-            self.fleet.start(f"autopilot{i}", argv, cwd=cwd)
-        for i in range(self.sc.n):
-            self.fleet.start(f"bridge{i}", ap.bridge(i))
-        self.say(
-            f"started {self.sc.n} {ap.kind.name} autopilots (in {ap.folder}) and their bridges (logs in {self.out})"
-        )
 
     def _start_recorder(self) -> None:
         """The bag, with the run's settle time, specification and scenario, and a recorder subscribed to every
