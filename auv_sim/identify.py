@@ -3,8 +3,9 @@
     python -m auv_sim.identify [--autopilot fake|ardusub:PATH] [--vehicle V] [--hold S] [--json] [--out DIR]
 
 Flies step inputs per axis through the ROS topics (each vehicle's ``thrust``; what it does read back from its
-``dvl``, ``imu`` and ``pressure``): on the project's simulator by default (in process, each step answered
-before the next, ``wait_for: none``), or on autopilots through their bridges (:mod:`auv_sim.ros.identify`).
+``dvl`` and ``imu``): on the project's simulator by default (in process, each step answered before the next,
+``wait_for: none``), or on autopilots through their bridges in real time, where the fit also finds each
+axis's command delay (:func:`best_fits`; :mod:`auv_sim.ros.identify`).
 Four vehicles fly at once, one axis each: surge, sway, heave, yaw. Each holds a staircase of thrust levels
 (:data:`LEVELS` of its axis's limit) for ``--hold`` seconds a level, and per axis the least-squares fit of
 
@@ -64,8 +65,10 @@ def fit_axis(tau: np.ndarray, v: np.ndarray, dt: float, constant: bool) -> AxisF
     coef, *_ = np.linalg.lstsq(A, tau, rcond=None)
     d1, d2, c = float(coef[1]), float(coef[2]), float(coef[3]) if constant else 0.0
     m = _mass_by_prediction(tau, v, dt, d1, d2, c, max(float(coef[0]), 1e-3))
-    pred = _predict(tau, v, dt, m, d1, d2, c)
-    resid = float(np.sqrt(np.mean((pred - v[1:]) ** 2)))
+    with np.errstate(over="ignore", invalid="ignore"):
+        pred = _predict(tau, v, dt, m, d1, d2, c)
+        resid = float(np.sqrt(np.mean((pred - v[1:]) ** 2)))
+    resid = resid if np.isfinite(resid) else np.inf
     return AxisFit(m, d1, d2, c, resid)
 
 
@@ -92,7 +95,9 @@ def _mass_by_prediction(tau, v, dt, d1, d2, c, m0: float) -> float:
     lo, hi = np.log(m0 / 8.0), np.log(m0 * 8.0)
 
     def cost(log_m: float) -> float:
-        return float(np.sum((_predict(tau, v, dt, float(np.exp(log_m)), d1, d2, c) - v[1:]) ** 2))
+        with np.errstate(over="ignore", invalid="ignore"):  # a mass far too small diverges: the worst cost
+            miss = float(np.sum((_predict(tau, v, dt, float(np.exp(log_m)), d1, d2, c) - v[1:]) ** 2))
+        return miss if np.isfinite(miss) else np.inf
 
     g = (np.sqrt(5.0) - 1.0) / 2.0
     a, b = hi - g * (hi - lo), lo + g * (hi - lo)
@@ -107,6 +112,17 @@ def _mass_by_prediction(tau, v, dt, d1, d2, c, m0: float) -> float:
             b = lo + g * (hi - lo)
             fb = cost(b)
     return float(np.exp(0.5 * (lo + hi)))
+
+
+def best_fits(by_delay: dict, dt: float) -> dict[str, AxisFit]:
+    """Per axis, the fit of the command delay whose model predicts the axis best (``by_delay``: delay [s] ->
+    axis -> (input, velocity)); through an autopilot a command acts a link's latency after it is sent, and a
+    fit that ignores it takes the late response for inertia."""
+    out = {}
+    for name, *_ in AXES:
+        fits = [fit_axis(*runs[name], dt, constant=name == "heave") for runs in by_delay.values()]
+        out[name] = min(fits, key=lambda f: f.residual)
+    return out
 
 
 def staircase(limit: float, hold: float, dt: float) -> np.ndarray:
@@ -173,8 +189,8 @@ def main(argv: list[str] | None = None) -> int:
 
             autopilot = parse_autopilot(ns.autopilot)
         out = run_folder(ns.out, "identify")
-        runs, dt = fly_steps(vehicle, ns.hold, autopilot, out)
-        fits = {name: fit_axis(tau, v, dt, constant=name == "heave") for name, (tau, v) in runs.items()}
+        by_delay, dt = fly_steps(vehicle, ns.hold, autopilot, out)
+        fits = best_fits(by_delay, dt)
         coef = coefficients(fits)
         where = "the project's simulator" if autopilot is None else f"{autopilot.name} autopilots"
         how = f"python -m auv_sim.identify on {where}, flying {vehicle.name} ({vehicle.file})"

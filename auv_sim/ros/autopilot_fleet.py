@@ -117,7 +117,7 @@ class AutopilotFleet:
             sys.executable,
             "-m",
             "auv_formation.mavlink",
-            *self.ros_args,
+            *(self.ros_args or ["--ros-args"]),
             "-r",
             f"__ns:=/auv{i}",
             "-p",

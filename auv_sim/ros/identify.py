@@ -6,6 +6,10 @@ step's ``/clock`` it publishes every vehicle's input of that step, stamped with 
 once the simulator holds all four; the driver records the test vehicles' ``dvl`` (surge, sway, heave) and
 ``imu`` (yaw rate). Vehicle 0 flies surge, 1 sway, 2 heave, 3 yaw (:data:`auv_sim.identify.AXES`); the fifth
 of the paper's fleet idles.
+
+Through autopilots (``--autopilot``) it starts their fleet and bridges (:mod:`auv_sim.ros.autopilot_fleet`, the
+bridges on the wall clock) and a :class:`LiveDriver` that publishes the inputs at the control rate in real time
+and interpolates the readings onto the steps' times, once per candidate command delay (:data:`DELAYS`).
 """
 
 from __future__ import annotations
@@ -30,6 +34,9 @@ from auv_sim.ros.domain import acquire_domain
 from auv_sim.ros.params import ros_parameters
 from auv_sim.scenario import load_scenario
 
+DELAYS = tuple(np.round(np.arange(0.0, 0.121, 0.01), 3))
+"""The command delays [s] an autopilot identification tries (the link's latency: the bridge's tick, the
+autopilot's loop); the fit keeps, per axis, the one its model predicts best."""
 WAIT_S = 20.0
 """Wall time [s] a step may take to be answered before the identification gives up."""
 
@@ -85,14 +92,120 @@ def _axis(v, i: int) -> float:
     return (v.x, v.y, v.z)[i]
 
 
+class LiveDriver:
+    """The driver of an autopilot identification, in real time: each test vehicle's input of the step the wall
+    clock is in, at the control rate, and every reading of its axis with its stamp (the bridges' clocks)."""
+
+    def __init__(self, ctx: Context, inputs: np.ndarray, dt: float) -> None:
+        self.node = rclpy.create_node("identify", context=ctx)
+        self.inputs, self.dt = inputs, dt
+        self.names = [f"auv{i}" for i in range(4)]
+        self.pubs = [self.node.create_publisher(WrenchStamped, Topics(nm).thrust, COMMAND_QOS) for nm in self.names]
+        self.readings: list[list[tuple[float, float]]] = [[] for _ in range(4)]
+        for i, nm in enumerate(self.names[:3]):
+            self.node.create_subscription(
+                TwistWithCovarianceStamped, f"/{nm}/dvl", self._keep(i, lambda m, i=i: _axis(m.twist.twist.linear, i)),
+                SENSOR_QOS,
+            )  # fmt: skip
+        self.node.create_subscription(Imu, "/auv3/imu", self._keep(3, lambda m: m.angular_velocity.z), SENSOR_QOS)
+        self.t0: float | None = None
+        """Node-clock time [s] of the first step (None: not started)."""
+        self.node.create_timer(dt, self._tick)
+
+    def _keep(self, i: int, value):
+        def callback(msg) -> None:
+            self.readings[i].append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, float(value(msg))))
+
+        return callback
+
+    def now(self) -> float:
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
+    @property
+    def done(self) -> bool:
+        return self.t0 is not None and self.now() > self.t0 + (self.inputs.shape[1] + 1) * self.dt + 0.5
+
+    def _tick(self) -> None:
+        if self.t0 is None:
+            return
+        k = int((self.now() - self.t0) // self.dt)
+        for i, pub in enumerate(self.pubs):
+            w = WrenchStamped()
+            w.header.stamp, w.header.frame_id = self.node.get_clock().now().to_msg(), body_frame(self.names[i])
+            value = float(self.inputs[i, k]) if 0 <= k < self.inputs.shape[1] else 0.0
+            if i == 3:
+                w.wrench.torque.z = value
+            else:
+                setattr(w.wrench.force, "xyz"[i], value)
+            pub.publish(w)
+
+    def series(self, delay: float = 0.0) -> dict:
+        """Per axis (input (K,), velocity at each step's start (K + 1,)), the readings interpolated onto the
+        steps' times moved by ``delay`` [s] (the link's: when a command acts after it is sent)."""
+        K = self.inputs.shape[1]
+        times = self.t0 + delay + self.dt * np.arange(K + 1)
+        out = {}
+        for i, (name, *_) in enumerate(AXES):
+            got = np.array(sorted(self.readings[i]))
+            if len(got) < 10 or got[0, 0] > times[0] or got[-1, 0] < times[-1]:
+                raise ConfigError(f"identify: vehicle {i} ({name}) sent {len(got)} readings, not covering its tests")
+            out[name] = (self.inputs[i], np.interp(times, got[:, 0], got[:, 1]))
+        return out
+
+
+def _fly_autopilots(vehicle: Vehicle, hold: float, kind, out: Path) -> tuple[dict, float]:
+    """The step tests through autopilots (the stand-in, or ArduSub SITL) and their bridges, in real time."""
+    import os
+
+    from auv_sim.ros.autopilot_fleet import AutopilotFleet
+    from auv_sim.ros.procs import Fleet
+
+    still = {"min_speed_mps": 0.0, "max_speed_mps": 0.0}
+    sc = load_scenario(None, {"vehicle": vehicle.file, "current": still})
+    dt = sc.control_period
+    inputs = _inputs(vehicle, hold, dt)
+    lock = acquire_domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(lock.domain), PYTHONUNBUFFERED="1")
+    procs = Fleet(env, out)
+    aps = AutopilotFleet(sc, kind, [])  # bridges on the wall clock: no /clock in an identification
+    ctx = Context()
+    rclpy.init(args=[], context=ctx, domain_id=lock.domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        aps.start(procs, print)
+        driver = LiveDriver(ctx, inputs, dt)
+        ex = make_executor(ctx)
+        ex.add_node(driver.node)
+
+        def ready() -> bool:
+            procs.check()
+            return all(driver.readings[i] for i in range(4))
+
+        if not spin_until(ex, ready, 120.0):
+            raise ConfigError("identify: the bridges sent no telemetry within 120 s (see bridgeN.log)")
+        driver.readings = [[] for _ in range(4)]
+        driver.t0 = driver.now() + 0.5
+        print(f"flying the step tests ({inputs.shape[1] * dt:.0f} s)")
+        while not driver.done:
+            procs.check()
+            spin_until(ex, lambda: driver.done, 0.5)
+        runs = {d: driver.series(d) for d in DELAYS}
+        ex.shutdown()
+        driver.node.destroy_node()
+    finally:
+        procs.stop(only=[f"bridge{i}" for i in range(sc.n)])
+        procs.stop()
+        aps.close()
+        rclpy.try_shutdown(context=ctx)
+        lock.release()
+    return runs, dt
+
+
 def fly_steps(vehicle: Vehicle, hold: float, autopilot, out: Path) -> tuple[dict, float]:
-    """Fly the step tests of ``vehicle``; per axis name (input (K,), velocity at each step's start (K + 1,)) and
-    the control period [s]."""
+    """Fly the step tests of ``vehicle``; per command delay [s] (0 on the simulator, which holds each step's
+    command exactly; :data:`DELAYS` through autopilots) and axis name (input (K,), velocity at each step's start
+    (K + 1,)), and the control period [s]."""
     if autopilot is not None:
-        raise ConfigError(
-            "--autopilot: identification through autopilots is not built yet (docs/autopilots.md says what "
-            "exists); identify on the project's simulator (no --autopilot)"
-        )
+        return _fly_autopilots(vehicle, hold, autopilot, out)
     probe = load_scenario(None, {"vehicle": vehicle.file})
     dt = probe.control_period
     inputs = _inputs(vehicle, hold, dt)
@@ -143,4 +256,4 @@ def fly_steps(vehicle: Vehicle, hold: float, autopilot, out: Path) -> tuple[dict
     finally:
         rclpy.try_shutdown(context=ctx)
         lock.release()
-    return runs, dt
+    return {0.0: runs}, dt
