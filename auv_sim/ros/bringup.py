@@ -133,9 +133,9 @@ def main(args: list[str] | None = None) -> int:
         if problem:
             raise ConfigError(f"--bag {ns.bag}: {problem}")
         autopilot = parse_autopilot(ns.autopilot) if ns.autopilot is not None else None
-        if autopilot is not None and (ns.one_process or ns.restart_on_crash):
+        if autopilot is not None and ns.restart_on_crash:
             raise ConfigError(
-                "--autopilot flies one controller process per vehicle: drop --one-process/--restart-on-crash"
+                "--autopilot with --restart-on-crash: restarts are not built for an autopilot fleet; drop one"
             )
         sc = load_scenario(ns.config, parse_sets(ns.set))
         out = run_folder(ns.out, f"{sc.name}-ros")

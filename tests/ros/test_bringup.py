@@ -312,7 +312,7 @@ def _port_open(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-@pytest.mark.wall_clock
+@pytest.mark.exclusive
 def test_a_fleet_of_stand_in_autopilots_flies_the_mission_through_bridges_and_leaves_nothing_behind(tmp_path):
     # Real time (the autopilots keep their own clock): 40 s of the paper's mission from its 20 s hold, judged
     # from the autopilots' truth; the whole mission is measured in docs/autopilots.md.
