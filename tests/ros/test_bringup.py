@@ -312,16 +312,14 @@ def _port_open(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-@pytest.mark.exclusive
-def test_a_fleet_of_stand_in_autopilots_flies_the_mission_through_bridges_and_leaves_nothing_behind(tmp_path):
-    # Real time (the autopilots keep their own clock): 40 s of the paper's mission from its 20 s hold, judged
-    # from the autopilots' truth; the whole mission is measured in docs/autopilots.md.
+def _autopilot_mission(tmp_path, seconds: str):
     out = tmp_path / "ap"
-    p = bringup("--autopilot", "fake", "--out", str(out), "--duration", "40")
+    p = bringup("--autopilot", "fake", "--out", str(out), "--duration", seconds)
     stdout, err = p.communicate(timeout=400)
-    m = json.loads((out / "metrics.json").read_text())
-    assert p.returncode == 0 and m["spec"]["passed"], stdout[-3000:] + err[-2000:]
-    assert m["mode"] == "realtime" and m["funnel_violations"] == 0 and m["velocity_funnel_violations"] == 0
+    return p.returncode, stdout, err, out
+
+
+def _nothing_left(stdout: str, out: Path) -> None:
     pids = json.loads((out / "pids.json").read_text())
     assert {f"autopilot{i}" for i in range(5)} | {f"bridge{i}" for i in range(5)} <= set(pids)
     assert not [name for name, pid in pids.items() if alive(pid)]
@@ -330,6 +328,30 @@ def test_a_fleet_of_stand_in_autopilots_flies_the_mission_through_bridges_and_le
         next(line for line in stdout.splitlines() if "autopilots (in " in line).split("(in ")[1].split(")")[0]
     )
     assert not folder.exists()
+
+
+@pytest.mark.wall_clock
+def test_a_fleet_of_stand_in_autopilots_flies_through_its_bridges_judged_from_their_truth_and_leaves_nothing(tmp_path):
+    # 10 s in real time: what a loaded machine cannot spoil (the specification over the mission is the
+    # exclusive test below, on an idle machine): the fleet runs to its end, its ground truth (the autopilots')
+    # covers the mission, the vehicles move under their controllers' thrust, and nothing is left behind.
+    code, stdout, err, out = _autopilot_mission(tmp_path, "10")
+    assert code in (0, 1), stdout[-3000:] + err[-2000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["mode"] == "realtime" and m["sim_time_s"] == pytest.approx(10.0, abs=0.05)
+    assert m["samples"] >= 200 and m["max_thrust_n"] > 0.0
+    _nothing_left(stdout, out)
+
+
+@pytest.mark.exclusive
+def test_a_fleet_of_stand_in_autopilots_meets_the_whole_specification_on_an_idle_machine(tmp_path):
+    # python -m pytest -q -n 0 -m exclusive (docs/development.md): 40 s of the paper's mission from its 20 s hold,
+    # judged from the autopilots' truth; the whole mission is measured in docs/autopilots.md.
+    code, stdout, err, out = _autopilot_mission(tmp_path, "40")
+    m = json.loads((out / "metrics.json").read_text())
+    assert code == 0 and m["spec"]["passed"], stdout[-3000:] + err[-2000:]
+    assert m["funnel_violations"] == 0 and m["velocity_funnel_violations"] == 0
+    _nothing_left(stdout, out)
 
 
 def test_an_autopilot_that_is_neither_fake_nor_an_executable_is_refused_with_one_line(tmp_path):
