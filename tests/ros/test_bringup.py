@@ -330,11 +330,11 @@ def _nothing_left(stdout: str, out: Path) -> None:
     assert not folder.exists()
 
 
-@pytest.mark.wall_clock
+@pytest.mark.exclusive
 def test_a_fleet_of_stand_in_autopilots_flies_through_its_bridges_judged_from_their_truth_and_leaves_nothing(tmp_path):
-    # 10 s in real time: what a loaded machine cannot spoil (the specification over the mission is the
-    # exclusive test below, on an idle machine): the fleet runs to its end, its ground truth (the autopilots')
-    # covers the mission, the vehicles move under their controllers' thrust, and nothing is left behind.
+    # 10 s in real time: the fleet runs to its end, its ground truth (the autopilots') covers the mission, the
+    # vehicles move under their controllers' thrust, and nothing is left behind. Exclusive too: its 17
+    # processes beside the suite's other worker made the frozen-controller test's 10 s bound miss (10.6 s).
     code, stdout, err, out = _autopilot_mission(tmp_path, "10")
     assert code in (0, 1), stdout[-3000:] + err[-2000:]
     m = json.loads((out / "metrics.json").read_text())
