@@ -47,40 +47,38 @@ def _inputs(vehicle: Vehicle, hold: float, dt: float) -> np.ndarray:
     return np.stack([staircase(limits[k], hold, dt) for k in range(4)])
 
 
-class Driver:
-    """The driver node: the test vehicles' thrust at each step, and what their sensors read back."""
+class StepDriver:
+    """The driver node's part both drivers share: the four test vehicles' thrust publishers, their inputs, and
+    every reading of each one's axis (its ``dvl`` for surge, sway and heave, its ``imu`` yaw rate for yaw)."""
 
-    def __init__(self, ctx: Context, inputs: np.ndarray, t0_ns: int, dt_ns: int) -> None:
+    def __init__(self, ctx: Context, inputs: np.ndarray) -> None:
         self.node = rclpy.create_node("identify", context=ctx)
-        self.inputs, self.t0_ns, self.dt_ns = inputs, t0_ns, dt_ns
+        self.inputs = inputs
         self.names = [f"auv{i}" for i in range(4)]
         self.pubs = [self.node.create_publisher(WrenchStamped, Topics(nm).thrust, COMMAND_QOS) for nm in self.names]
-        self.readings: list[dict[int, float]] = [{} for _ in range(4)]
-        """Per test vehicle: stamp [ns] -> its axis's velocity [m/s, rad/s]."""
+        self.readings: list[list[tuple[int, float]]] = [[] for _ in range(4)]
+        """Per test vehicle: (stamp [ns], its axis's velocity [m/s, rad/s]) of every reading, as they came."""
         for i, nm in enumerate(self.names[:3]):
             self.node.create_subscription(
                 TwistWithCovarianceStamped, f"/{nm}/dvl", self._keep(i, lambda m, i=i: _axis(m.twist.twist.linear, i)),
                 SENSOR_QOS,
             )  # fmt: skip
         self.node.create_subscription(Imu, "/auv3/imu", self._keep(3, lambda m: m.angular_velocity.z), SENSOR_QOS)
-        self.node.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
 
     def _keep(self, i: int, value):
         def callback(msg) -> None:
-            self.readings[i][msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = float(value(msg))
+            self.readings[i].append(
+                (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, float(value(msg)))
+            )
 
         return callback
 
-    def _on_clock(self, msg: Clock) -> None:
-        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        k = (ns - self.t0_ns) // self.dt_ns
-        K = self.inputs.shape[1]
-        if (ns - self.t0_ns) % self.dt_ns or not 0 <= k <= K:
-            return  # a physics substep's clock, or past the tests (the final step, K, answered with nothing)
+    def publish(self, stamp, k: int) -> None:
+        """Every test vehicle's input of step ``k`` (none outside the tests), stamped ``stamp``."""
         for i, pub in enumerate(self.pubs):
             w = WrenchStamped()
-            w.header.stamp, w.header.frame_id = msg.clock, body_frame(self.names[i])
-            value = float(self.inputs[i, k]) if k < K else 0.0
+            w.header.stamp, w.header.frame_id = stamp, body_frame(self.names[i])
+            value = float(self.inputs[i, k]) if 0 <= k < self.inputs.shape[1] else 0.0
             if i == 3:
                 w.wrench.torque.z = value
             else:
@@ -88,35 +86,36 @@ class Driver:
             pub.publish(w)
 
 
+class Driver(StepDriver):
+    """The simulator's driver: at each step's ``/clock`` every test vehicle's input of that step."""
+
+    def __init__(self, ctx: Context, inputs: np.ndarray, t0_ns: int, dt_ns: int) -> None:
+        super().__init__(ctx, inputs)
+        self.t0_ns, self.dt_ns = t0_ns, dt_ns
+        self.node.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+
+    def _on_clock(self, msg: Clock) -> None:
+        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        k = (ns - self.t0_ns) // self.dt_ns
+        if (ns - self.t0_ns) % self.dt_ns or not 0 <= k <= self.inputs.shape[1]:
+            return  # a physics substep's clock, or past the tests (the final step, K, answered with nothing)
+        self.publish(msg.clock, k)
+
+
 def _axis(v, i: int) -> float:
     return (v.x, v.y, v.z)[i]
 
 
-class LiveDriver:
+class LiveDriver(StepDriver):
     """The driver of an autopilot identification, in real time: each test vehicle's input of the step the wall
     clock is in, at the control rate, and every reading of its axis with its stamp (the bridges' clocks)."""
 
     def __init__(self, ctx: Context, inputs: np.ndarray, dt: float) -> None:
-        self.node = rclpy.create_node("identify", context=ctx)
-        self.inputs, self.dt = inputs, dt
-        self.names = [f"auv{i}" for i in range(4)]
-        self.pubs = [self.node.create_publisher(WrenchStamped, Topics(nm).thrust, COMMAND_QOS) for nm in self.names]
-        self.readings: list[list[tuple[float, float]]] = [[] for _ in range(4)]
-        for i, nm in enumerate(self.names[:3]):
-            self.node.create_subscription(
-                TwistWithCovarianceStamped, f"/{nm}/dvl", self._keep(i, lambda m, i=i: _axis(m.twist.twist.linear, i)),
-                SENSOR_QOS,
-            )  # fmt: skip
-        self.node.create_subscription(Imu, "/auv3/imu", self._keep(3, lambda m: m.angular_velocity.z), SENSOR_QOS)
+        super().__init__(ctx, inputs)
+        self.dt = dt
         self.t0: float | None = None
         """Node-clock time [s] of the first step (None: not started)."""
         self.node.create_timer(dt, self._tick)
-
-    def _keep(self, i: int, value):
-        def callback(msg) -> None:
-            self.readings[i].append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, float(value(msg))))
-
-        return callback
 
     def now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
@@ -126,18 +125,8 @@ class LiveDriver:
         return self.t0 is not None and self.now() > self.t0 + (self.inputs.shape[1] + 1) * self.dt + 0.5
 
     def _tick(self) -> None:
-        if self.t0 is None:
-            return
-        k = int((self.now() - self.t0) // self.dt)
-        for i, pub in enumerate(self.pubs):
-            w = WrenchStamped()
-            w.header.stamp, w.header.frame_id = self.node.get_clock().now().to_msg(), body_frame(self.names[i])
-            value = float(self.inputs[i, k]) if 0 <= k < self.inputs.shape[1] else 0.0
-            if i == 3:
-                w.wrench.torque.z = value
-            else:
-                setattr(w.wrench.force, "xyz"[i], value)
-            pub.publish(w)
+        if self.t0 is not None:
+            self.publish(self.node.get_clock().now().to_msg(), int((self.now() - self.t0) // self.dt))
 
     def series(self, delay: float = 0.0) -> dict:
         """Per axis (input (K,), velocity at each step's start (K + 1,)), the readings interpolated onto the
@@ -146,7 +135,8 @@ class LiveDriver:
         times = self.t0 + delay + self.dt * np.arange(K + 1)
         out = {}
         for i, (name, *_) in enumerate(AXES):
-            got = np.array(sorted(self.readings[i]))
+            got = np.array(sorted(self.readings[i]), dtype=float)
+            got[:, 0] *= 1e-9  # [ns] -> [s]
             if len(got) < 10 or got[0, 0] > times[0] or got[-1, 0] < times[-1]:
                 raise ConfigError(f"identify: vehicle {i} ({name}) sent {len(got)} readings, not covering its tests")
             out[name] = (self.inputs[i], np.interp(times, got[:, 0], got[:, 1]))
@@ -242,10 +232,11 @@ def fly_steps(vehicle: Vehicle, hold: float, autopilot, out: Path) -> tuple[dict
                 break
             sim.advance()
         spin_until(ex, lambda: all(len(r) > K for r in driver.readings), 5.0)
+        seen = [dict(r) for r in driver.readings]
         stamps = sim.t0_ns + sim.dt_ns * np.arange(K + 1)
         runs = {}
         for i, (name, *_) in enumerate(AXES):
-            got = driver.readings[i]
+            got = seen[i]
             missing = [int(s) for s in stamps if int(s) not in got]
             if missing:
                 raise ConfigError(f"identify: vehicle {i} ({name}) missed {len(missing)} of its {K + 1} readings")
