@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from auv_formation.errors import ConfigError
-from auv_formation.mavlink import north_east_of
+from auv_formation.mavlink import north_east_of, open_link
 from auv_sim.plant import FleetPlant
 from auv_sim.scenario import Scenario
 
@@ -45,22 +45,14 @@ class TruthLinks:
     newest of each."""
 
     def __init__(self, devices: list[str], origin: tuple[float, float] = ORIGIN, wait_s: float = 30.0) -> None:
-        from pymavlink import mavutil
-
         self.origin = origin
         self.links = []
         deadline = time.monotonic() + wait_s
         for dev in devices:
-            while True:
-                try:
-                    self.links.append(mavutil.mavlink_connection(dev, source_system=TRUTH_SYSTEM, retries=0))
-                    break
-                except OSError as exc:
-                    if time.monotonic() > deadline:
-                        raise ConfigError(
-                            f"autopilot truth link {dev}: no answer within {wait_s:g} s ({exc})"
-                        ) from None
-                    time.sleep(0.2)
+            try:
+                self.links.append(open_link(dev, TRUTH_SYSTEM, deadline=deadline))
+            except OSError as exc:
+                raise ConfigError(f"autopilot truth link {dev}: no answer within {wait_s:g} s ({exc})") from None
         self.latest: list = [None] * len(devices)
         """Per autopilot its newest SIMSTATE (position, heading)."""
         self.motion: list = [None] * len(devices)

@@ -194,8 +194,10 @@ class MavSim:
         out = np.zeros((3, 2, 1))
         if self.current is not None and self.epoch is not None:
             t = time.time() - self.epoch
-            for k, h in enumerate((0.0, 0.5 * dt, dt)):
-                out[k, :, 0] = self.current.velocity(t + h)[:2]
+            if dt == 0.0:  # (the telemetry's water now: one evaluation, not three of the same time)
+                out[:, :, 0] = self.current.velocity(t)[:2]
+            else:
+                out[:, :, 0] = self.current.velocity(t + np.array([0.0, 0.5 * dt, dt]))[:, :2]
         return out
 
     def _step(self, dt: float) -> None:

@@ -81,6 +81,23 @@ def _mavutil():
     return mavutil
 
 
+def open_link(device: str, source_system: int, source_component: int = 0, deadline: float = 0.0,
+              clock=time.monotonic):  # fmt: skip
+    """pymavlink's connection to ``device`` as ``source_system``, tried again every 0.2 s while it is refused,
+    until ``deadline`` (``clock`` time; an autopilot starting beside its reader, as in a SITL fleet, may not
+    listen yet); past it, the last OSError."""
+    while True:
+        try:
+            return _mavutil().mavlink_connection(
+                device, source_system=source_system, source_component=source_component, autoreconnect=False,
+                retries=0,
+            )  # fmt: skip
+        except OSError:
+            if clock() > deadline:
+                raise
+            time.sleep(0.2)
+
+
 @dataclass(frozen=True)
 class StickMap:
     """Newtons and newton-metres to MANUAL_CONTROL stick units: ``x = 1000 X / max_force[0]`` (surge),
@@ -190,21 +207,14 @@ class Autopilot:
     def __init__(self, device: str, wait_s: float = 10.0, clock=time.monotonic) -> None:
         mavutil = _mavutil()
         self.device, self.wait_s, self.clock = device, float(wait_s), clock
-        deadline = clock() + self.wait_s
-        while True:  # an autopilot starting beside its bridge (a SITL fleet) may not listen yet: retry
-            try:
-                self.conn = mavutil.mavlink_connection(
-                    device, source_system=GCS_SYSTEM, source_component=mavutil.mavlink.MAV_COMP_ID_MISSIONPLANNER,
-                    autoreconnect=False, retries=0,
-                )  # fmt: skip
-                break
-            except OSError as exc:
-                if clock() > deadline:
-                    raise LinkError(
-                        f"device = {device!r}: cannot open it within {self.wait_s:g} s ({exc}); is the autopilot "
-                        f"(or SITL) running?"
-                    ) from None
-                time.sleep(0.2)
+        try:
+            component = mavutil.mavlink.MAV_COMP_ID_MISSIONPLANNER
+            self.conn = open_link(device, GCS_SYSTEM, component, deadline=clock() + self.wait_s, clock=clock)
+        except OSError as exc:
+            raise LinkError(
+                f"device = {device!r}: cannot open it within {self.wait_s:g} s ({exc}); is the autopilot "
+                f"(or SITL) running?"
+            ) from None
         self.mav = mavutil.mavlink
         self.garbage = 0
         self.statustext: list[str] = []
