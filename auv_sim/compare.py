@@ -2,7 +2,8 @@
 missions and seeds.
 
     python -m auv_sim.compare [--missions A,B] [--laws ppc,paper,gradient] [--runs N] [--k-g K]
-                              [--no-continuous] [--duration S] [--jobs N] [--out DIR] [--json] [--no-figures]
+                              [--no-continuous] [--duration S] [--jobs N] [--dask local[:WORKERS]|tcp://HOST:PORT]
+                              [--out DIR] [--json] [--no-figures]
 
 ``config/compare.yaml`` names the missions (rows of the suite, optionally on another base scenario or with
 other sensors, e.g. ``sensors: sea``), the laws (``controller.law`` and its gains) and a sweep of the gradient
@@ -20,10 +21,8 @@ input.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +33,7 @@ from auv_formation.errors import ConfigError
 from auv_sim import configs
 from auv_sim.cli import EXIT_OK, json_line, out_help, run_folder, run_main, write_json
 from auv_sim.scenario import Scenario, _merge, load_scenario
+from auv_sim.sweep import DASK_HELP, Runner, parse_dask
 
 COMPARE_CONFIG = configs.shipped("compare.yaml")
 PERTURBATION, JITTER_M = 0.3, 0.25
@@ -152,7 +152,7 @@ def _fly(args: tuple) -> dict:
     if runs:
         mc_sc = plan.scenario(mission, _merge(overrides, {"initial": {"position_jitter_m": JITTER_M}}))
         with np.errstate(all="ignore"):
-            _, table = run_montecarlo(mc_sc, runs, 1000 * plan.seed + 1, PERTURBATION)
+            table = run_montecarlo(mc_sc, runs, 1000 * plan.seed + 1, PERTURBATION)
         out["mc_passed"], out["mc_runs"] = int(table["passed"].sum()), runs
     out["wall_time_s"] = time.perf_counter() - t0
     return out
@@ -260,13 +260,6 @@ def write_figure(mission: str, cells: dict[str, dict], path: Path) -> Path:
     return save(fig, path, f"{mission}: the laws side by side", dpi=100)
 
 
-def _run_all(work: list[tuple], jobs: int) -> list[dict]:
-    if jobs == 1:
-        return [_fly(w) for w in work]
-    with ProcessPoolExecutor(jobs) as pool:
-        return list(pool.map(_fly, work))
-
-
 def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m auv_sim.compare", description=__doc__.split("\n")[0])
     parser.add_argument("--config", help="comparison file (default: config/compare.yaml)")
@@ -279,6 +272,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, help="fly every mission this long [s] (default: each one's)")
     parser.add_argument("--no-continuous", action="store_true", help="skip the paper's law in continuous time")
     parser.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
+    parser.add_argument("--dask", metavar="local[:WORKERS]|tcp://HOST:PORT", help=DASK_HELP + "; one task per cell")
     parser.add_argument("--out", help=out_help("compare"))
     parser.add_argument("--json", action="store_true", help="print compare.json's content (without series) last")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -309,17 +303,19 @@ def _compare(ns) -> int:
     for mission in missions:  # everything loads before anything flies: bad input exits 2 at once
         for law in laws:
             plan.scenario(mission, _merge(plan.laws[law], extra))
-    jobs = ns.jobs or (os.cpu_count() or 1)
+    dask = parse_dask(ns.dask)
     out = run_folder(ns.out, "compare")
     t0 = time.perf_counter()
     report: dict = {"missions": {}, "laws": {k: plan.laws[k] for k in laws}, "runs": ns.runs, "seed": plan.seed}
-    k_g = ns.k_g
-    if "gradient" in laws and k_g is None:
-        k_g = _sweep_k_g(plan, missions[0], extra, jobs, ns.duration, report)
-    report["k_G"] = k_g
-    _fly_missions(plan, missions, laws, extra, k_g, jobs, ns, out, report)
-    if not ns.no_continuous and plan.continuous:
-        _continuous(plan, missions[0], jobs, report)
+    with Runner(dask, ns.jobs) as runner:
+        k_g = ns.k_g
+        if "gradient" in laws and k_g is None:
+            k_g = _sweep_k_g(plan, missions[0], extra, runner, ns.duration, report)
+        report["k_G"] = k_g
+        _fly_missions(plan, missions, laws, extra, k_g, runner, ns, out, report)
+        if not ns.no_continuous and plan.continuous:
+            _continuous(plan, missions[0], runner, report)
+        report["retried"] = runner.retried
     wall = time.perf_counter() - t0
     report["wall_time_s"] = wall
     write_json(report, out / "compare.json")
@@ -332,7 +328,7 @@ def _compare(ns) -> int:
     return EXIT_OK
 
 
-def _sweep_k_g(plan: Plan, first: str, extra: dict, jobs: int, duration: float | None, report: dict) -> float:
+def _sweep_k_g(plan: Plan, first: str, extra: dict, runner: Runner, duration: float | None, report: dict) -> float:
     """The gradient law flown on mission ``first`` for every k_G of the sweep; prints the table and returns
     the best k_G (:func:`best_k_g`)."""
     print(
@@ -342,7 +338,7 @@ def _sweep_k_g(plan: Plan, first: str, extra: dict, jobs: int, duration: float |
     )
     base = _merge(plan.laws["gradient"], extra)
     work = [(plan, first, _merge(base, {"controller": {"gains": {"k_G": k}}}), 0) for k in plan.sweep]
-    sweep = [dict(c, k_G=k) for c, k in zip(_run_all(work, jobs), plan.sweep, strict=True)]
+    sweep = [dict(c, k_G=k) for c, k in zip(runner.map(_fly, work), plan.sweep, strict=True)]
     k_g = best_k_g(sweep)
     print(f"\ngradient law, k_G sweep on {first} ({'' if duration is None else f'{duration:g} s, '}seed {plan.seed}):")
     print(f"  {'k_G [1/s]':>9s} {'checks':>7s} {'max|e|':>7s} {'pair':>6s} {'lead':>6s} {'F':>5s}  spec")
@@ -362,7 +358,7 @@ def _sensors_label(sensors) -> str:
     return sensors if isinstance(sensors, str) else ", ".join(sorted(sensors))
 
 
-def _fly_missions(plan: Plan, missions, laws, extra: dict, k_g, jobs: int, ns, out: Path, report: dict) -> None:
+def _fly_missions(plan: Plan, missions, laws, extra: dict, k_g, runner: Runner, ns, out: Path, report: dict) -> None:
     """Every law on every mission (and its Monte Carlo runs); a table, a verdict and a figure per mission."""
 
     def overrides(law: str) -> dict:
@@ -371,11 +367,11 @@ def _fly_missions(plan: Plan, missions, laws, extra: dict, k_g, jobs: int, ns, o
 
     cells = [(m, law) for m in missions for law in laws]
     print(
-        f"flying {len(missions)} missions x {len(laws)} laws (+ {ns.runs} Monte Carlo runs each), {jobs} worker(s)",
+        f"flying {len(missions)} missions x {len(laws)} laws (+ {ns.runs} Monte Carlo runs each), {runner.where}",
         file=sys.stderr,
         flush=True,
     )
-    results = _run_all([(plan, m, overrides(law), ns.runs) for m, law in cells], jobs)
+    results = runner.map(_fly, [(plan, m, overrides(law), ns.runs) for m, law in cells])
     by_mission: dict[str, dict] = {}
     for (m, law), res in zip(cells, results, strict=True):
         by_mission.setdefault(m, {})[law] = res
@@ -394,7 +390,7 @@ def _fly_missions(plan: Plan, missions, laws, extra: dict, k_g, jobs: int, ns, o
         report["missions"][m] = {law: {k: v for k, v in c.items() if k != "series"} for law, c in by_mission[m].items()}
 
 
-def _continuous(plan: Plan, first: str, jobs: int, report: dict) -> None:
+def _continuous(plan: Plan, first: str, runner: Runner, report: dict) -> None:
     """The paper's law in continuous time and at vehicle rates on mission ``first``: its table."""
     names = list(plan.continuous)
     print(
@@ -403,7 +399,7 @@ def _continuous(plan: Plan, first: str, jobs: int, report: dict) -> None:
         flush=True,
     )
     work = [(plan, first, _merge(plan.continuous[n], {"duration_s": plan.continuous_duration}), 0) for n in names]
-    rows = _run_all(work, jobs)
+    rows = runner.map(_fly, work)
     print(f"\nthe paper's law (eqs. 10-17) on {first}, {plan.continuous_duration:g} s:")
     print(
         f"  {'':40s} {'funnel':>7s} {'vel':>6s} {'max|e|':>7s} {'pair':>6s} {'at':>6s} {'lead':>6s} {'F':>7s}"

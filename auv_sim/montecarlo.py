@@ -36,9 +36,10 @@ import numpy as np
 
 from auv_formation.errors import ConfigError
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, out_help, parse_sets, run_folder, run_main, write_json
-from auv_sim.engine import BatchMetrics, Simulation
+from auv_sim.engine import Simulation
 from auv_sim.metrics import checks_of, missed_checks
 from auv_sim.scenario import Scenario, load_scenario
+from auv_sim.sweep import DASK_HELP, Runner, chunks, parse_dask
 
 #: Columns of ``runs.csv``, in order: name, then how to read it from the batch metrics.
 COLUMNS = (
@@ -101,21 +102,44 @@ def check_batch(runs: int, perturbation: float) -> None:
         raise ConfigError(f"--perturbation {perturbation:g}: must be in [0, 1), e.g. 0.3 for +-30 %")
 
 
-def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> tuple[BatchMetrics, dict]:
-    """Fly ``runs`` randomised copies of ``sc`` as one batch; returns the metrics and the per-run table."""
+def run_montecarlo(
+    sc: Scenario, runs: int, seed: int, perturbation: float, runner: Runner | None = None, chunk_runs: int = 0
+) -> dict:
+    """Fly ``runs`` randomised copies of ``sc``; the per-run table (:data:`COLUMNS` and each run's verdict).
+
+    Run k draws from seed ``seed + 1000 k``. The runs fly as batches of ``chunk_runs`` (default
+    :data:`CHUNK_RUNS`), one after another in process, or one task each on ``runner`` (``--dask``), gathered
+    in run order. The chunks are part of the sweep's definition: a run draws only from its own seeds, but
+    the last bits of its arithmetic depend on where it sits in its batch (NumPy's vectorised math takes
+    other code paths for an array's tail), and a 190 s closed loop carries those bits into the fourth
+    decimal of its metrics. The same chunks give the same table to the last bit wherever they fly.
+    """
     check_batch(runs, perturbation)
     seeds = [seed + 1000 * k for k in range(runs)]
+    work = [(sc, [seeds[k] for k in part], perturbation) for part in chunks(runs, chunk_runs or CHUNK_RUNS)]
+    parts = (runner or Runner()).map(fly_runs, work)
+    return {"run": np.arange(runs), **{key: _joined([p[key] for p in parts]) for key in parts[0]}}
+
+
+CHUNK_RUNS = 100
+"""Runs per batch (and per Dask task) unless ``--chunk-runs`` says otherwise: enough that a batch's fixed cost
+per step is spread over its runs (a run costs about twice as much in a batch of 25 as in one of 200), few
+enough that a sweep of 10,000 runs keeps a cluster's workers busy to its end and memory small."""
+
+
+def fly_runs(args: tuple) -> dict:
+    """One batch: ``(scenario, seeds, perturbation)`` -> the table of those runs (no ``run`` column)."""
+    sc, seeds, perturbation = args
     starts, draws = [], []
     for s in seeds:
         x0, k = admissible_initial(sc, np.random.default_rng(s))
         starts.append(x0)
         draws.append(k)
-    sim = Simulation(sc, x0=np.stack(starts, axis=1), runs=runs, seeds=seeds, plant_perturbation=perturbation)
-    m = sim.run()
+    runs = len(seeds)
+    m = Simulation(sc, x0=np.stack(starts, axis=1), runs=runs, seeds=seeds, plant_perturbation=perturbation).run()
     verdicts = m.verdicts(sc.spec)
     columns = {c.name: c.column for c in checks_of(sc.spec)}
-    table = {
-        "run": np.arange(runs),
+    return {
         "seed": np.array(seeds),
         "passed": np.array([v["passed"] for v in verdicts]),
         "failed": [" ".join(columns[name] for name, ok in v["checks"].items() if ok is not True) for v in verdicts],
@@ -137,10 +161,14 @@ def run_montecarlo(sc: Scenario, runs: int, seed: int, perturbation: float) -> t
         "shape_error_after_settle_m": m.shape_error_after_settle_m,
         "initial_draws": np.array(draws),
     }
-    return m, table
 
 
-def summarise(sc: Scenario, table: dict, wall: float, perturbation: float) -> dict:
+def _joined(parts: list):
+    return [x for p in parts for x in p] if isinstance(parts[0], list) else np.concatenate(parts)
+
+
+def summarise(sc: Scenario, table: dict, wall: float, perturbation: float, sweep: dict | None = None) -> dict:
+    """The sweep's summary (``summary.json``); ``sweep``: where it ran (:func:`sweep_of`)."""
     f = sc.controller.funnel
     runs = len(table["run"])
     worst = int(np.argmin(table["min_pair_distance_m"]))
@@ -166,6 +194,8 @@ def summarise(sc: Scenario, table: dict, wall: float, perturbation: float) -> di
         "max_thrust_n": float(np.max(table["max_thrust_n"])),
         "wall_time_s": wall,
         "vehicle_seconds_per_wall_second": runs * sc.n * sc.duration / max(wall, 1e-9),
+        "runs_per_second": runs / max(wall, 1e-9),
+        "sweep": sweep or {"where": "in process", "tasks": 1, "retried": 0},
         "spec": {
             "safety_distance_m": f.safety_distance,
             "sensing_range_m": f.sensing_range,
@@ -249,6 +279,14 @@ def parser() -> argparse.ArgumentParser:
         help="followers start within this radius of their slots [m] (default 0.25)",
     )
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field (repeatable)")
+    p.add_argument("--dask", metavar="local[:WORKERS]|tcp://HOST:PORT", help=DASK_HELP)
+    p.add_argument(
+        "--chunk-runs",
+        type=int,
+        default=0,
+        help=f"runs per batch, which is one task on Dask (default {CHUNK_RUNS}; the same chunks give the same "
+        "results anywhere)",
+    )
     p.add_argument("--no-figure", action="store_true", help="skip montecarlo.png")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on the last line")
     return p
@@ -271,8 +309,11 @@ def print_summary(s: dict, out: Path, figure: bool) -> None:
             f"  {name}: missed by {len(entry['runs'])} of {s['runs']} runs {entry['runs']}; "
             f"run {entry['runs'][0]}: {entry['first']}"
         )
+    sweep = s["sweep"]
     print(
-        f"{s['wall_time_s']:.1f} s wall, {s['vehicle_seconds_per_wall_second']:.0f} vehicle-seconds per wall second; "
+        f"{s['wall_time_s']:.1f} s wall, {s['runs_per_second']:.1f} runs per second, "
+        f"{s['vehicle_seconds_per_wall_second']:.0f} vehicle-seconds per wall second ({sweep['where']}, "
+        f"{sweep['tasks']} task(s), {sweep['retried']} run again after a worker died); "
         f"wrote {out / 'runs.csv'}, {out / 'summary.json'}" + (f", {out / 'montecarlo.png'}" if figure else "")
     )
 
@@ -284,7 +325,11 @@ def main(args: list[str] | None = None) -> int:
         over = parse_sets(ns.set)
         over.setdefault("initial", {}).setdefault("position_jitter_m", ns.jitter)
         sc = load_scenario(ns.config, over)
+        sc.refuse_link_faults("python -m auv_sim.montecarlo")
         check_batch(ns.runs, ns.perturbation)
+        dask = parse_dask(ns.dask)
+        if ns.chunk_runs < 0:
+            raise ConfigError(f"--chunk-runs {ns.chunk_runs}: need at least 1 run per batch (0: {CHUNK_RUNS})")
         out = run_folder(ns.out, "montecarlo")
         print(
             f"montecarlo {sc.name}: {ns.runs} runs x {sc.n} vehicles, {sc.duration:g} s, plant +-"
@@ -293,9 +338,11 @@ def main(args: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         t0 = time.perf_counter()
-        _, table = run_montecarlo(sc, ns.runs, ns.seed, ns.perturbation)
+        with Runner(dask) as runner:
+            table = run_montecarlo(sc, ns.runs, ns.seed, ns.perturbation, runner, ns.chunk_runs)
+            sweep = {"where": runner.where, "tasks": runner.tasks, "retried": runner.retried}
         wall = time.perf_counter() - t0
-        s = summarise(sc, table, wall, ns.perturbation)
+        s = summarise(sc, table, wall, ns.perturbation, sweep)
         write_csv(table, out / "runs.csv")
         write_json(s, out / "summary.json")
         if not ns.no_figure:

@@ -27,7 +27,7 @@ from auv_sim import configs
 from auv_sim.current import CurrentSpec
 from auv_sim.metrics import Spec
 from auv_sim.model import LBV150Params
-from auv_sim.scenario_types import InitialSpec, Thrusters
+from auv_sim.scenario_types import LINK_FAULTS, InitialSpec, Thrusters
 from auv_sim.sections import (
     current_from_section,
     faults_from_list,
@@ -124,6 +124,16 @@ class Scenario:
                 x[2] += q[:, 2] - q[self.leader, 2]
         x[3] = ini.heading + rng.uniform(-ini.heading_jitter, ini.heading_jitter, n)
         return x
+
+    def refuse_link_faults(self, command: str) -> None:
+        """ConfigError naming the first link fault (``link_down``, ``link_rate``): ``command`` flies no
+        network, only ``python -m auv_sim.bringup --hosts netns`` does."""
+        for k, f in enumerate(self.faults):
+            if f.kind in LINK_FAULTS:
+                raise ConfigError(
+                    f"faults[{k}].kind = {f.kind}: acts on a vehicle's network link, which {command} does not "
+                    "have; fly it with python -m auv_sim.bringup --hosts netns, or drop the fault"
+                )
 
     def check_initial(self, x0: np.ndarray) -> None:
         """Raise unless the start framework is rigid and every edge is inside its initial funnel."""

@@ -52,12 +52,29 @@ class Thrusters:
 
 @dataclass(frozen=True)
 class Fault:
-    """A scripted fault: ``thrusters_off`` (the vehicle drifts with the current from ``at_s`` on) or
-    ``controller_crash`` (bringup kills that vehicle's controller process at ``at_s``)."""
+    """A scripted fault: ``thrusters_off`` (the vehicle drifts with the current from ``at_s`` on),
+    ``controller_crash`` (bringup kills that vehicle's controller process at ``at_s``), or one of the
+    :data:`LINK_FAULTS` of ``python -m auv_sim.bringup --hosts netns`` (:mod:`auv_sim.ros.netns`):
+    ``link_down`` (the vehicle's network link is down from ``at_s`` for ``for_s``) and ``link_rate`` (its
+    link shaped to ``kbit_s`` from ``at_s`` on)."""
 
     kind: str
     vehicle: int
     at_s: float
+    for_s: float = math.inf
+    """``link_down``: how long the link stays down [s]."""
+    kbit_s: float = 0.0
+    """``link_rate``: the link's rate in each direction [kbit/s]."""
+
+    def as_dict(self) -> dict:
+        d = {"kind": self.kind, "vehicle": self.vehicle, "at_s": self.at_s}
+        if self.kind == "link_down":
+            d["for_s"] = self.for_s
+        if self.kind == "link_rate":
+            d["kbit_s"] = self.kbit_s
+        return d
 
 
-FAULT_KINDS = ("thrusters_off", "controller_crash")
+LINK_FAULTS = ("link_down", "link_rate")
+"""The faults that act on a vehicle's network link: only a ``--hosts netns`` bringup has one."""
+FAULT_KINDS = ("thrusters_off", "controller_crash", *LINK_FAULTS)

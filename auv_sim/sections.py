@@ -261,6 +261,12 @@ def faults_from_list(items, n: int) -> tuple[Fault, ...]:
         vehicle = sec.integer("vehicle", low=0)
         if vehicle >= n:
             raise ConfigError(f"faults[{k}].vehicle = {vehicle}: no such vehicle (vehicles are 0..{n - 1})")
-        out.append(Fault(kind, vehicle, sec.number("at_s", low=0, unit="s")))
+        at = sec.number("at_s", 0.0, low=0, unit="s") if kind == "link_rate" else sec.number("at_s", low=0, unit="s")
+        if kind == "link_down":
+            out.append(Fault(kind, vehicle, at, for_s=sec.number("for_s", low=0, low_open=True, unit="s")))
+        elif kind == "link_rate":
+            out.append(Fault(kind, vehicle, at, kbit_s=sec.number("kbit_s", low=0, low_open=True, unit="kbit/s")))
+        else:
+            out.append(Fault(kind, vehicle, at))
         sec.close()
     return tuple(out)

@@ -40,7 +40,7 @@ def describe(sc: Scenario) -> dict:
         "vehicles": sc.n,
         "control_rate_hz": sc.controller.rate_hz,
         "physics_rate_hz": sc.physics_rate,
-        "faults": [{"kind": f.kind, "vehicle": f.vehicle, "at_s": f.at_s} for f in sc.faults],
+        "faults": [f.as_dict() for f in sc.faults],
     }
 
 
@@ -60,6 +60,7 @@ def main(args: list[str] | None = None) -> int:
 
     def body() -> int:
         sc = load_scenario(ns.config, parse_sets(ns.set))
+        sc.refuse_link_faults("python -m auv_sim.study")
         out = run_folder(ns.out, sc.name)
         print(
             f"study {sc.name}: {sc.n} vehicles, {sc.duration:g} s at {sc.controller.rate_hz:g} Hz "

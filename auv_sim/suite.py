@@ -1,6 +1,7 @@
 """The mission suite: every mission of ``config/suite.yaml``, each for every seed, in process, one table.
 
     python -m auv_sim.suite [--quick] [--rows A,B] [--seeds 1,2] [--base CONFIG] [--jobs N]
+                            [--dask local[:WORKERS]|tcp://HOST:PORT]
                             [--set KEY=VALUE ...] [--out DIR] [--json] [--no-figure]
 
 A row is the base scenario with its overrides (a fleet, a trajectory, a current, a start). All of a
@@ -20,7 +21,6 @@ import argparse
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -32,6 +32,7 @@ from auv_sim import configs
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, out_help, parse_sets, run_folder, run_main, write_json
 from auv_sim.metrics import Spec, checks_of, missed_checks
 from auv_sim.scenario import Scenario, _merge, load_scenario
+from auv_sim.sweep import DASK_HELP, Runner, parse_dask
 
 SUITE_CONFIG = configs.shipped("suite.yaml")
 
@@ -205,6 +206,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rows", help="comma-separated rows to fly (default: all)")
     p.add_argument("--seeds", help="comma-separated seeds (default: the suite file's)")
     p.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
+    p.add_argument("--dask", metavar="local[:WORKERS]|tcp://HOST:PORT", help=DASK_HELP + "; one task per row")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field in every row")
     p.add_argument("--out", help=out_help("suite"))
     p.add_argument("--json", action="store_true", help="print suite.json's content on the last line")
@@ -218,23 +220,26 @@ def main(args: list[str] | None = None) -> int:
     def body() -> int:
         suite, rows, seeds = _selection(ns)
         overrides = parse_sets(ns.set)
-        if ns.jobs < 0:
-            raise ConfigError(f"--jobs {ns.jobs}: need 0 (one per core) or more")
         size = {}
         for r in rows:  # every row loads before anything flies: bad input exits 2 at once
             sc = suite.scenario(r, overrides)
             size[r] = sc.n * sc.duration
-        jobs = ns.jobs or min(len(rows), os.cpu_count() or 1)
+        dask = parse_dask(ns.dask)
+        if ns.jobs < 0:
+            raise ConfigError(f"--jobs {ns.jobs}: need 0 (one per core) or more")
         out = run_folder(ns.out, "suite")
-        print(f"suite {suite.source}: {len(rows)} rows x {len(seeds)} seeds, {jobs} worker(s)", file=sys.stderr)
         t0 = time.perf_counter()
-        results = fly_rows([(suite, r, seeds, overrides) for r in rows], [size[r] for r in rows], jobs)
+        with Runner(dask, ns.jobs or min(len(rows), os.cpu_count() or 1)) as runner:
+            print(f"suite {suite.source}: {len(rows)} rows x {len(seeds)} seeds, {runner.where}", file=sys.stderr)
+            results = fly_rows([(suite, r, seeds, overrides) for r in rows], [size[r] for r in rows], runner)
+            retried = runner.retried
         wall = time.perf_counter() - t0
         report = {
             "suite": suite.source,
             "seeds": list(seeds),
             "overrides": overrides,
             "wall_time_s": wall,
+            "retried": retried,
             "passed": all(r["passed"] for r in results),
             "rows": results,
         }
@@ -246,7 +251,9 @@ def main(args: list[str] | None = None) -> int:
             print("  " + line)
         print(
             f"suite: {sum(r['passed'] for r in results)}/{len(results)} rows pass for every seed "
-            f"(* = target) in {wall:.0f} s wall time; wrote {out / 'suite.json'}"
+            f"(* = target) in {wall:.0f} s wall time"
+            + (f" ({retried} row(s) flown again after a worker died)" if retried else "")
+            + f"; wrote {out / 'suite.json'}"
         )
         if ns.json:
             print(json_line(report))
@@ -277,22 +284,10 @@ def _selection(ns: argparse.Namespace) -> tuple[Suite, list[str], tuple[int, ...
     return suite, rows, seeds
 
 
-def fly_rows(work: list[tuple], sizes: list[float], jobs: int) -> list[dict]:
-    """Every row of ``work`` (:func:`_fly`'s arguments) on ``jobs`` worker processes, the biggest (``sizes``)
-    first so that the pool does not end waiting on one of them; the results in the order of ``work``."""
-    order = sorted(range(len(work)), key=lambda i: -sizes[i])
-    done: dict[int, dict] = {}
-    if jobs == 1:
-        for i in order:
-            done[i] = _fly(work[i])
-            _progress(done[i])
-    else:
-        with ProcessPoolExecutor(jobs) as pool:
-            futures = {i: pool.submit(_fly, work[i]) for i in order}
-            for i in order:
-                done[i] = futures[i].result()
-                _progress(done[i])
-    return [done[i] for i in range(len(work))]
+def fly_rows(work: list[tuple], sizes: list[float], runner: Runner) -> list[dict]:
+    """Every row of ``work`` (:func:`_fly`'s arguments) on ``runner``, the biggest (``sizes``) first so that
+    the sweep does not end waiting on one of them; the results in the order of ``work``."""
+    return runner.map(_fly, work, sizes, done=lambda _, res: _progress(res))
 
 
 def _progress(res: dict) -> None:

@@ -109,8 +109,8 @@ def test_any_run_of_a_noisy_batch_flies_the_same_alone():
             "sensors": {"relative": {"noise_m": 0.01, "dropout": 0.05}, "dvl": {"noise_mps": 0.005, "rate_hz": 20}},
         },
     )
-    _, batch = montecarlo.run_montecarlo(sc, runs=3, seed=11, perturbation=0.3)
-    _, alone = montecarlo.run_montecarlo(sc, runs=1, seed=11 + 2000, perturbation=0.3)
+    batch = montecarlo.run_montecarlo(sc, runs=3, seed=11, perturbation=0.3)
+    alone = montecarlo.run_montecarlo(sc, runs=1, seed=11 + 2000, perturbation=0.3)
     for column in ("max_abs_edge_error_after_settle_m", "min_pair_distance_m", "max_thrust_n", "settling_time_s"):
         assert alone[column][0] == pytest.approx(batch[column][2], rel=1e-4), column
     assert batch["min_pair_distance_m"][2] != pytest.approx(batch["min_pair_distance_m"][1], rel=1e-3)
