@@ -94,6 +94,35 @@ def breaches(rec: RunRecord) -> list[dict]:
     return out
 
 
+def link_outages(rec: RunRecord, events: list[dict]) -> list[dict]:
+    """Per ``link_up`` event of a ``--hosts netns`` mission (``events``): the vehicle, the interval its link was
+    down [s of sim time], the distance-funnel breaches from its start on the vehicle's edges and on the
+    others (the rest of the fleet), the velocity-funnel breaches from then on (any vehicle), and how long
+    after the link came back every funnel, distance and velocity, held again (0: none was left)."""
+    distance = breaches(rec)
+    velocity = []
+    if rec.v_err is not None and rec.rho_v is not None:
+        velocity = velocity_breaches(rec.t, np.abs(rec.v_err) / rec.rho_v)
+    out = []
+    for ev in events:
+        if ev.get("event") != "link_up":
+            continue
+        v, (a, b) = ev["vehicle"], ev["down_s"]
+        after = [x for x in distance if x["end_s"] >= a]
+        v_after = [x for x in velocity if x["end_s"] >= a]
+        out.append(
+            {
+                "vehicle": v,
+                "down_s": [a, b],
+                "breaches_on_its_edges": sum(v in x["edge"] for x in after),
+                "breaches_elsewhere": sum(v not in x["edge"] for x in after),
+                "velocity_breaches": len(v_after),
+                "funnels_held_again_after_s": max([0.0, *(x["end_s"] - b for x in after + v_after)]),
+            }
+        )
+    return out
+
+
 def _intervals(col: np.ndarray) -> list[tuple[int, int]]:
     """(first, last + 1) sample of every run of True in ``col`` (K,)."""
     flips = np.flatnonzero(np.diff(np.concatenate([[0], col.astype(np.int8), [0]])))
@@ -385,6 +414,19 @@ def summary(m: dict) -> str:
             f"sim / wall time              {m['sim_time_s']:.1f} s / {m['wall_time_s']:.2f} s "
             f"= {m['realtime_factor']:.{0 if m['realtime_factor'] >= 10 else 2}f}x real time"
         )
+    if "command_latency_p50_ms" in m:
+        lines.append(
+            f"command latency p50 / p99    {m['command_latency_p50_ms']:.1f} / {m['command_latency_p99_ms']:.1f} ms "
+            "(a step's samples to its commands acting)"
+        )
+    for o in m.get("link_outages", []):
+        lines.append(
+            f"link outage                  vehicle {o['vehicle']} cut off "
+            f"{o['down_s'][0]:.1f} .. {o['down_s'][1]:.1f} s; "
+            f"distance-funnel breaches {o['breaches_on_its_edges']} on its edges, {o['breaches_elsewhere']} "
+            f"elsewhere, {o['velocity_breaches']} velocity-funnel; every funnel held again "
+            f"{o['funnels_held_again_after_s']:.1f} s after its return"
+        )
     lines += breach_lines(m)
     for name, ok in spec["checks"].items():
         lines.append(
@@ -444,7 +486,8 @@ def breach_lines(m: dict, limit: int = 10) -> list[str]:
         for v in (i, j):
             if v in faulted:
                 f = faulted[v]
-                note = f"  <- edge to vehicle {v} ({f['kind']} at {f['at_s']:g} s)"
+                until = f" for {f['for_s']:g} s" if "for_s" in f else ""
+                note = f"  <- edge to vehicle {v} ({f['kind']} at {f['at_s']:g} s{until})"
         lines.append(
             f"  edge ({i}, {j}): {g['count']:4d} x, {g['first_s']:7.2f} .. {g['last_s']:7.2f} s, "
             f"worst e = {g['worst_error_m']:+.3f} m{note}"

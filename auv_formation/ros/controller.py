@@ -98,6 +98,8 @@ class FormationControllerNode(Node):
         self._static_every = max(1, int(round(self.spec.rate_hz)))
         self._period_ns = int(round(1e9 / self.spec.rate_hz))
         self._last_step_ns: int | None = None
+        self._safe = False
+        """Whether the last step made its command safe for a stale stream (logged when it changes)."""
         self._lockstep = cfg.lockstep
         self._on_imu_trigger = not cfg.lockstep and cfg.trigger == "imu"
         self.inbox = SensorInbox(
@@ -253,6 +255,12 @@ class FormationControllerNode(Node):
             tau = np.zeros_like(tau)
         self._counts["steps"] += 1
         note = onboard.health_note(health, self.neighbours, self.is_leader)
+        if bool(note) != self._safe:  # one log line when the safe command starts and when it ends
+            self._safe = bool(note)
+            if note:
+                self.get_logger().warn(f"t = {t:.2f} s: safe command: {note}")
+            else:
+                self.get_logger().info(f"t = {t:.2f} s: every stream back, the law acts again")
         self._publish(stamp_ns, tau[0], st, t, note, "error" if note else None)
 
     def _publish(self, stamp_ns: int, tau: np.ndarray, st, t: float, note: str, level: str | None) -> None:

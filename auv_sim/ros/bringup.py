@@ -3,7 +3,7 @@
     python -m auv_sim.bringup [--config F] [--duration S] [--realtime [--rate R]] [--out DIR]
                               [--domain-id N] [--no-bag | --bag DIR] [--no-figures] [--set KEY=VALUE ...]
                               [--restart-on-crash] [--one-process] [--stall-timeout S] [--foxglove [PORT]]
-                              [--autopilot fake|ardusub:PATH]
+                              [--autopilot fake|ardusub:PATH] [--hosts local|netns]
 
 It picks a free ROS domain id (or ``--domain-id``), prints it so tools can
 attach (``ROS_DOMAIN_ID=N ros2 topic list``), keeps discovery on this host,
@@ -16,7 +16,9 @@ records every topic into a Jazzy rosbag2 MCAP bag (``bags/<scenario>-<date>-<tim
 fresh ``out/<scenario>-ros-<time>``, linked from ``out/<scenario>-ros-latest``), prints a summary and
 exits 0 when the paper's specification holds, 1 when it fails or a node dies, 2 for bad input.
 Ctrl-C (or SIGTERM) stops every process it started; children also die with it
-if it is killed outright (PR_SET_PDEATHSIG).
+if it is killed outright (PR_SET_PDEATHSIG). ``--hosts netns`` gives the simulator and each controller its
+own network namespace (one computer per vehicle, Fast DDS over UDP; :mod:`auv_sim.ros.netns`), which the
+link faults act on; it needs root.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from auv_formation.errors import ConfigError
 from auv_sim.bags.io import bag_folder_problem, deferring_handler
 from auv_sim.cli import EXIT_OK, EXIT_SPEC_FAILED, json_line, out_help, parse_sets, run_folder, run_main
 from auv_sim.metrics import summary
+from auv_sim.ros import netns
 from auv_sim.ros.autopilot_fleet import parse_autopilot
 from auv_sim.ros.domain import acquire_domain
 from auv_sim.ros.mission import MissionOptions, run_mission
@@ -97,6 +100,14 @@ def parser() -> argparse.ArgumentParser:
         "simulator node then reads their truth (docs/autopilots.md)",
     )
     p.add_argument(
+        "--hosts",
+        choices=("local", "netns"),
+        default="local",
+        help="local: every process on this host (default); netns: the simulator and each controller in its own "
+        "network namespace on a private bridge, Fast DDS over UDP only, like one computer per vehicle (needs "
+        "root; the link faults of faults: act on it)",
+    )
+    p.add_argument(
         "--stall-timeout",
         type=float,
         default=MissionOptions.stall_timeout,
@@ -105,6 +116,62 @@ def parser() -> argparse.ArgumentParser:
         "seconds, or in real time when a controller is silent for S sim seconds (default 20)",
     )
     return p
+
+
+def hosts_of(ns, sc, autopilot) -> netns.Hosts | None:
+    """The mission's hosts for ``--hosts netns`` (leftovers of killed bringups swept first), None for local;
+    bad combinations are one ConfigError line."""
+    if ns.hosts != "netns":
+        sc.refuse_link_faults("a bringup without --hosts netns")
+        return None
+    for flag, given in (("--one-process", ns.one_process), ("--restart-on-crash", ns.restart_on_crash)):
+        if given:
+            raise ConfigError(f"--hosts netns with {flag}: every controller has its own host; drop {flag}")
+    if autopilot is not None:
+        raise ConfigError("--hosts netns with --autopilot: not built for autopilot fleets; drop one")
+    netns.require_root()
+    for name in netns.sweep():
+        print(f"removed {name}, left by a bringup killed outright", file=sys.stderr)
+    return netns.Hosts(sc.n)
+
+
+def fly(ns, sc, out: Path, autopilot, hosts) -> int:
+    """Fly the mission on a private domain (on ``hosts`` when given), print its summary; the exit code."""
+    lock = acquire_domain(ns.domain_id)
+    try:
+        attach = attach_command(lock.domain, "subnet" if hosts is not None else ns.discovery)
+        if hosts is not None:
+            attach = f"ip netns exec {hosts.sim} {attach}"
+        print(f"ROS_DOMAIN_ID={lock.domain} (attach with: {attach})", flush=True)
+        bag_path = None
+        if not ns.no_bag:
+            # The domain id makes the name unique among bringups started in the same second.
+            bag_path = (
+                Path(ns.bag) if ns.bag else Path("bags") / time.strftime(f"{sc.name}-%Y%m%d-%H%M%S-d{lock.domain}")
+            )
+            print(f"recording every topic into {bag_path}", flush=True)
+        opts = MissionOptions(
+            realtime=ns.realtime or autopilot is not None,
+            rate=ns.rate,
+            duration=ns.duration,
+            figures=not ns.no_figures,
+            discovery=ns.discovery,
+            bag_path=bag_path,
+            restart_on_crash=ns.restart_on_crash,
+            one_process=ns.one_process,
+            stall_timeout=ns.stall_timeout,
+            foxglove_port=ns.foxglove,
+            autopilot=autopilot,
+            hosts=hosts,
+        )
+        m = run_mission(sc, out, lock.domain, opts)
+    finally:
+        lock.release()
+    print(summary(m))
+    print(f"wrote {out / 'metrics.json'}")
+    if ns.json:
+        print(json_line(m))
+    return EXIT_OK if m["spec"]["passed"] else EXIT_SPEC_FAILED
 
 
 def main(args: list[str] | None = None) -> int:
@@ -138,38 +205,22 @@ def main(args: list[str] | None = None) -> int:
                 "--autopilot with --restart-on-crash: restarts are not built for an autopilot fleet; drop one"
             )
         sc = load_scenario(ns.config, parse_sets(ns.set))
+        hosts = hosts_of(ns, sc, autopilot)
         out = run_folder(ns.out, f"{sc.name}-ros")
-        lock = acquire_domain(ns.domain_id)
         try:
-            print(f"ROS_DOMAIN_ID={lock.domain} (attach with: {attach_command(lock.domain, ns.discovery)})", flush=True)
-            bag_path = None
-            if not ns.no_bag:
-                # The domain id makes the name unique among bringups started in the same second.
-                bag_path = (
-                    Path(ns.bag) if ns.bag else Path("bags") / time.strftime(f"{sc.name}-%Y%m%d-%H%M%S-d{lock.domain}")
+            if hosts is not None:
+                hosts.create()
+                hosts.enter()  # this process (domain probe, monitor, recorder) is on the simulator's host
+                os.environ.update(netns.DDS_ENV)
+                print(
+                    f"hosts: {hosts.sim} and {sc.n} vehicle namespaces ({hosts.host(0)} ...) on a private bridge, "
+                    "Fast DDS over UDP only",
+                    flush=True,
                 )
-                print(f"recording every topic into {bag_path}", flush=True)
-            opts = MissionOptions(
-                realtime=ns.realtime or autopilot is not None,
-                rate=ns.rate,
-                duration=ns.duration,
-                figures=not ns.no_figures,
-                discovery=ns.discovery,
-                bag_path=bag_path,
-                restart_on_crash=ns.restart_on_crash,
-                one_process=ns.one_process,
-                stall_timeout=ns.stall_timeout,
-                foxglove_port=ns.foxglove,
-                autopilot=autopilot,
-            )
-            m = run_mission(sc, out, lock.domain, opts)
+            return fly(ns, sc, out, autopilot, hosts)
         finally:
-            lock.release()
-        print(summary(m))
-        print(f"wrote {out / 'metrics.json'}")
-        if ns.json:
-            print(json_line(m))
-        return EXIT_OK if m["spec"]["passed"] else EXIT_SPEC_FAILED
+            if hosts is not None:
+                hosts.remove()
 
     return run_main(body, interrupted="stopped: every process this bringup started has been stopped")
 

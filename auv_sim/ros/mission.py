@@ -28,16 +28,18 @@ from auv_formation.ros.controller import STANDBY
 from auv_formation.ros.executor import make_executor, spin_until
 from auv_sim.bags.io import BagWriter, signals_held
 from auv_sim.cli import write_json
-from auv_sim.metrics import compute_metrics
+from auv_sim.metrics import compute_metrics, link_outages
 from auv_sim.monitor import status_values
 from auv_sim.ros.autopilot_fleet import AutopilotFleet, AutopilotKind, truth_devices
 from auv_sim.ros.live import MonitorNode
+from auv_sim.ros.netns import DDS_ENV, Hosts
 from auv_sim.ros.params import dump, ros_parameters
 from auv_sim.ros.procs import SPARE, STANDBY_WAIT_S, BringupError, Fleet
 from auv_sim.ros.record import RecorderNode
 from auv_sim.ros.simulator import fleet_topics
 from auv_sim.ros.stall import Stall, StallError, StallWatch
 from auv_sim.scenario import Scenario
+from auv_sim.scenario_types import LINK_FAULTS, Fault
 from auv_sim.study import describe
 
 SUPERVISE_SLICE_S = 0.05
@@ -74,6 +76,9 @@ class MissionOptions:
     autopilot: AutopilotKind | None = None
     """Fly a fleet of autopilots (``--autopilot``: the stand-in, or ArduSub SITL) through their bridges, judged
     from their truth (:mod:`auv_sim.ros.autopilot_fleet`); None: the simulator's own plant."""
+    hosts: Hosts | None = None
+    """One network namespace per vehicle (``--hosts netns``, made and entered by the bringup); the link faults
+    act on it. None: every process on this host's loopback and shared memory."""
 
 
 def write_params(sc: Scenario, out: Path, opts: MissionOptions, duration: float) -> tuple[Path, int]:
@@ -154,6 +159,53 @@ class Recovery:
             self.say(f"  {name}'s controller exited with code {code} at t = {t_sim:.1f} s; {how} ({count}/{limit})")
 
 
+class LinkFaults:
+    """The scripted link faults of a ``--hosts netns`` mission (``link_down``, ``link_rate``), applied at their
+    sim times; each change is an event of the mission's report. A link taken down comes back ``for_s`` later:
+    in real time in sim seconds; in lockstep in wall seconds (sim time stands still while the simulator
+    waits for the cut-off vehicle's command, so the stall watchdog names a link down past its timeout)."""
+
+    def __init__(self, sc: Scenario, hosts: Hosts | None, realtime: bool, events: list[dict], say) -> None:
+        self.hosts, self.realtime, self.events, self.say = hosts, realtime, events, say
+        self.due = sorted((f for f in sc.faults if f.kind in LINK_FAULTS), key=lambda f: f.at_s)
+        self.down: dict[int, tuple[float, float, Fault]] = {}
+        """Vehicles whose link is down: (sim time it went down, when it comes back: sim or wall s, fault)."""
+
+    def inject(self, t_sim: float, wall: float) -> None:
+        """Apply every link change due at sim time ``t_sim`` (wall time ``wall``, monotonic)."""
+        while self.due and t_sim >= self.due[0].at_s:
+            f = self.due.pop(0)
+            event = {"t_s": t_sim, "event": f.kind, "vehicle": f.vehicle, "fault_at_s": f.at_s}
+            if f.kind == "link_rate":
+                self.hosts.shape(f.vehicle, f.kbit_s)
+                event["kbit_s"] = f.kbit_s
+                self.say(f"  fault: vehicle {f.vehicle}'s link shaped to {f.kbit_s:g} kbit/s at t = {t_sim:.1f} s")
+            else:
+                self.hosts.link(f.vehicle, up=False)
+                self.down[f.vehicle] = (t_sim, (t_sim if self.realtime else wall) + f.for_s, f)
+                unit = "s" if self.realtime else "s of wall time"
+                self.say(f"  fault: vehicle {f.vehicle}'s link down at t = {t_sim:.1f} s for {f.for_s:g} {unit}")
+            self.events.append(event)
+        for vehicle, (since, until, f) in list(self.down.items()):
+            if (t_sim if self.realtime else wall) >= until:
+                self.hosts.link(vehicle, up=True)
+                del self.down[vehicle]
+                event = {"t_s": t_sim, "event": "link_up", "vehicle": vehicle, "fault_at_s": f.at_s}
+                self.events.append({**event, "down_s": [since, t_sim]})
+                self.say(f"  fault: vehicle {vehicle}'s link up again at t = {t_sim:.1f} s")
+
+    def note(self, vehicles: list[str]) -> str:
+        """Which of the stalled ``vehicles`` (``auvN``) are cut off, in words ('' when none is)."""
+        cut = [f"auv{v}'s link is down since t = {since:.1f} s" for v, (since, _, _) in self.down.items()]
+        return ("; " + ", ".join(cut) + " (a link_down fault)") if cut and vehicles else ""
+
+    def restore(self) -> None:
+        """Bring back every link still down (the mission ended inside an outage)."""
+        for vehicle in list(self.down):
+            self.hosts.link(vehicle, up=True)
+            del self.down[vehicle]
+
+
 class Mission:
     """One mission's processes, its monitor (and recorder) and their supervision: :meth:`start`,
     :meth:`supervise`; :meth:`close` stops everything (also on an error); :func:`report` is its result."""
@@ -170,7 +222,9 @@ class Mission:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE=opts.discovery.upper())
         env["PYTHONUNBUFFERED"] = "1"
         env.pop("ROS_STATIC_PEERS", None)
-        self.fleet = Fleet(env, out)
+        if opts.hosts is not None:
+            env.update(DDS_ENV)
+        self.fleet = Fleet(env, out, wrap=opts.hosts.wrap if opts.hosts is not None else None)
         self.ctx = Context()
         rclpy.init(args=[], context=self.ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
         self.monitor = MonitorNode(sc.n, context=self.ctx)
@@ -179,6 +233,7 @@ class Mission:
         self.bag = self.recorder = None
         self.events: list[dict] = []
         self.recovery = Recovery(sc, self.fleet, opts, self.events, self.say)
+        self.links = LinkFaults(sc, opts.hosts, opts.realtime, self.events, self.say)
         self.wall0 = time.monotonic()
         self.wall = 0.0
         self.sim_status: dict = {}
@@ -297,6 +352,7 @@ class Mission:
         while not done():
             t_sim = float(monitor.sim_status.get("t", 0.0))
             self.recovery.inject(t_sim)
+            self.links.inject(t_sim, time.monotonic())
             if opts.restart_on_crash:
                 self.recovery.restart(t_sim)
             self.fleet.check(allow_exit={"simulator"} if monitor.sim_finished else set())
@@ -328,7 +384,7 @@ class Mission:
         names = stalled.vehicles or ["simulator"]
         procs = ["controllers"] if self.opts.one_process and stalled.vehicles else names
         tails = "\n".join(f"  {p}.log:\n{self.fleet.log_tail(p)}" for p in dict.fromkeys(procs))
-        return f"{stalled.text}; every process of the mission is stopped\n{tails}"
+        return f"{stalled.text}{self.links.note(stalled.vehicles)}; every process of the mission is stopped\n{tails}"
 
     def _missing_report(self) -> str:
         """Why a mission whose simulator finished 10 s ago is not complete."""
@@ -351,6 +407,7 @@ class Mission:
             return
         self._closed = True
         try:
+            self.links.restore()
             if self.autopilots is not None:  # the bridges first: each disarms its autopilot while it answers
                 self.fleet.stop(hung=self._hung, only=[f"bridge{i}" for i in range(self.sc.n)])
             self.fleet.stop(hung=self._hung)
@@ -371,12 +428,15 @@ def report(mission: Mission) -> dict:
     sc, opts, sim_status = mission.sc, mission.opts, mission.sim_status
     rec = mission.monitor.builder().build()
     m = compute_metrics(rec, sc.spec, wall_time=mission.wall)
+    if any(ev["event"] == "link_up" for ev in mission.events):
+        m["link_outages"] = link_outages(rec, mission.events)
     m.update(describe(sc))
     m.update(
         mode="realtime" if opts.realtime else "lockstep",
         rate=opts.rate,
         domain_id=mission.domain,
         processes=2 if opts.one_process else 1 + sc.n,
+        hosts="netns" if opts.hosts is not None else "local",
         launch_wall_time_s=time.monotonic() - mission.wall0,
         graph_nodes=mission.graph,
         events=mission.events,

@@ -45,9 +45,11 @@ STANDBY_WAIT_S = 30.0
 class Fleet:
     """The processes of one mission."""
 
-    def __init__(self, env: dict, logdir: Path) -> None:
+    def __init__(self, env: dict, logdir: Path, wrap: Callable[[str, list[str]], list[str]] | None = None) -> None:
         self.env = env
         self.logdir = logdir
+        self.wrap = wrap
+        """How a process's command runs (``--hosts netns``: in its own network namespace); None: as it is."""
         self.procs: dict[str, subprocess.Popen] = {}
         self.commands: dict[str, list[str]] = {}
 
@@ -55,7 +57,7 @@ class Fleet:
         log = open(self.log_path(name), "ab")
         self.commands[name] = argv
         self.procs[name] = subprocess.Popen(
-            argv,
+            self.wrap(name, argv) if self.wrap is not None else argv,
             env=self.env,
             cwd=cwd,
             stdin=stdin,
