@@ -117,8 +117,29 @@ def run_montecarlo(
     check_batch(runs, perturbation)
     seeds = [seed + 1000 * k for k in range(runs)]
     work = [(sc, [seeds[k] for k in part], perturbation) for part in chunks(runs, chunk_runs or CHUNK_RUNS)]
-    parts = (runner or Runner()).map(fly_runs, work)
+    done = _Progress(len(work), runs) if len(work) > 1 else None
+    parts = (runner or Runner()).map(fly_runs, work, done=done)
     return {"run": np.arange(runs), **{key: _joined([p[key] for p in parts]) for key in parts[0]}}
+
+
+class _Progress:
+    """One stderr line per finished chunk of a sweep of several: how many, how many runs passed, how fast."""
+
+    def __init__(self, chunks: int, runs: int) -> None:
+        self.chunks, self.runs, self.finished, self.flown, self.passed = chunks, runs, 0, 0, 0
+        self.t0 = time.perf_counter()
+
+    def __call__(self, _i: int, part: dict) -> None:
+        self.finished += 1
+        self.flown += len(part["seed"])
+        self.passed += int(part["passed"].sum())
+        wall = time.perf_counter() - self.t0
+        print(
+            f"  chunk {self.finished}/{self.chunks}: {self.flown}/{self.runs} runs flown, {self.passed} pass; "
+            f"{wall:.0f} s, {self.flown / max(wall, 1e-9):.1f} runs/s",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 CHUNK_RUNS = 100
