@@ -137,13 +137,6 @@ class Runner:
                     "`dask scheduler` and its workers with `dask worker ADDRESS`, or use --dask local"
                 ) from None
 
-    @property
-    def workers(self) -> int:
-        """How many workers the sweep runs on now (the Dask cluster's, or the local processes)."""
-        if self._client is None:
-            return self.jobs
-        return len(self._client.scheduler_info()["workers"])
-
     def map(
         self,
         fn: Callable,
