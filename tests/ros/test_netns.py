@@ -34,8 +34,10 @@ def net_ns(pid: int) -> str:
 
 
 def test_every_vehicle_flies_on_its_own_host_over_udp_without_shared_memory_and_as_the_study_does(tmp_path):
+    """... with vehicle 3's link shaped to 2 Mbit/s, which a lockstep mission does not notice."""
     out = tmp_path / "run"
-    p = bringup("--hosts", "netns", "--out", str(out), "--duration", f"{AGREEMENT_S:g}")
+    shaped = "faults=[{kind: link_rate, vehicle: 3, kbit_s: 2000}]"  # in lockstep it only delays messages
+    p = bringup("--hosts", "netns", "--out", str(out), "--duration", f"{AGREEMENT_S:g}", "--set", shaped)
     try:
         wait_for_line(p, "flying the mission", 120)
         pids = json.loads((out / "pids.json").read_text())
@@ -50,6 +52,10 @@ def test_every_vehicle_flies_on_its_own_host_over_udp_without_shared_memory_and_
             mapped |= {f for f in shm.in_use(pids=[p.pid, *pids.values()]) or () if "fastrtps" in f}
             time.sleep(0.2)
         assert not mapped, mapped
+        qdisc = subprocess.run(
+            ["tc", "-n", f"{netns.PREFIX}{p.pid}-lan", "qdisc", "show", "dev", "v3"], capture_output=True, text=True
+        ).stdout
+        assert "tbf" in qdisc and "2Mbit" in qdisc, qdisc
         _, stderr = p.communicate(timeout=600)  # (its stdout is the reader thread's of wait_for_line)
     finally:
         if p.poll() is None:
@@ -58,6 +64,7 @@ def test_every_vehicle_flies_on_its_own_host_over_udp_without_shared_memory_and_
     assert p.returncode == 0, stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["hosts"] == "netns" and m["spec"]["passed"] and m["funnel_violations"] == 0
+    assert [(e["event"], e["vehicle"], e["kbit_s"]) for e in m["events"]] == [("link_rate", 3, 2000.0)]
     assert ours(p.pid) == [], "the namespaces are removed on exit"
     # Across the namespaces the lockstep mission is still the in-process study (and so the plain bringup,
     # tests/ros/test_bringup.py), step for step.
