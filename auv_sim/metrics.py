@@ -94,15 +94,12 @@ def breaches(rec: RunRecord) -> list[dict]:
     return out
 
 
-def link_outages(rec: RunRecord, events: list[dict]) -> list[dict]:
+def link_outages(distance: list[dict], velocity: list[dict], events: list[dict]) -> list[dict]:
     """Per ``link_up`` event of a ``--hosts netns`` mission (``events``): the vehicle, the interval its link was
-    down [s of sim time], the distance-funnel breaches from its start on the vehicle's edges and on the
-    others (the rest of the fleet), the velocity-funnel breaches from then on (any vehicle), and how long
-    after the link came back every funnel, distance and velocity, held again (0: none was left)."""
-    distance = breaches(rec)
-    velocity = []
-    if rec.v_err is not None and rec.rho_v is not None:
-        velocity = velocity_breaches(rec.t, np.abs(rec.v_err) / rec.rho_v)
+    down [s of sim time], the distance-funnel breaches (``distance``, :func:`breaches`) from its start on the
+    vehicle's edges and on the others (the rest of the fleet), the velocity-funnel breaches (``velocity``,
+    :func:`velocity_breaches`) from then on (any vehicle), and how long after the link came back every
+    funnel, distance and velocity, held again (0: none was left)."""
     out = []
     for ev in events:
         if ev.get("event") != "link_up":
@@ -240,8 +237,9 @@ def pair_extremes(
     return closest, which, worst
 
 
-def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) -> dict:
-    """The metrics of ``metrics.json`` (see docs/metrics) and the specification's checks; plain Python floats."""
+def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None, events: list[dict] = ()) -> dict:
+    """The metrics of ``metrics.json`` (see docs/metrics) and the specification's checks; plain Python floats.
+    ``events``: a bringup's (``link_up`` ones add ``link_outages``, :func:`link_outages`)."""
     e = rec.edge_errors()
     dist = e + rec.d_star
     inside = (e > -rec.rho_lo) & (e < rec.rho_hi)
@@ -272,6 +270,7 @@ def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) 
     }
     if rec.s_ref is not None and len(rec.t) and np.isfinite(rec.s_ref[-1]):
         m["schedule_delay_s"] = float(rec.t[-1] - rec.s_ref[-1])
+    vb: list[dict] = []
     if rec.v_err is not None and rec.rho_v is not None:
         ratio = np.abs(rec.v_err) / rec.rho_v  # (K, n, dims)
         m["velocity_funnel_violations"] = int((ratio >= 1.0).any(axis=(1, 2)).sum())
@@ -280,6 +279,8 @@ def compute_metrics(rec: RunRecord, spec: Spec, wall_time: float | None = None) 
         m["velocity_breaches"] = vb[:50]
         m["velocity_breach_count"] = len(vb)
     br = breaches(rec)
+    if any(ev.get("event") == "link_up" for ev in events):
+        m["link_outages"] = link_outages(br, vb, events)
     m["first_violation_s"] = br[0]["start_s"] if br else None
     m["breaches"] = br[:50]
     m["breach_count"] = len(br)

@@ -188,8 +188,8 @@ def _joined(parts: list):
     return [x for p in parts for x in p] if isinstance(parts[0], list) else np.concatenate(parts)
 
 
-def summarise(sc: Scenario, table: dict, wall: float, perturbation: float, sweep: dict | None = None) -> dict:
-    """The sweep's summary (``summary.json``); ``sweep``: where it ran (:func:`sweep_of`)."""
+def summarise(sc: Scenario, table: dict, wall: float, perturbation: float, sweep: dict) -> dict:
+    """The sweep's summary (``summary.json``); ``sweep``: where it ran, its tasks and how many ran again."""
     f = sc.controller.funnel
     runs = len(table["run"])
     worst = int(np.argmin(table["min_pair_distance_m"]))
@@ -216,7 +216,7 @@ def summarise(sc: Scenario, table: dict, wall: float, perturbation: float, sweep
         "wall_time_s": wall,
         "vehicle_seconds_per_wall_second": runs * sc.n * sc.duration / max(wall, 1e-9),
         "runs_per_second": runs / max(wall, 1e-9),
-        "sweep": sweep or {"where": "in process", "tasks": 1, "retried": 0},
+        "sweep": sweep,
         "spec": {
             "safety_distance_m": f.safety_distance,
             "sensing_range_m": f.sensing_range,

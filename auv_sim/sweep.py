@@ -11,7 +11,7 @@ whichever worker finished first. Where the work goes (``--jobs`` and ``--dask``)
   one thread each (the kernels hold the core; a second thread would only wait), started for the sweep and
   closed after it;
 * ``--dask tcp://HOST:PORT``: an existing scheduler (``dask scheduler`` on one host, ``dask worker
-  tcp://HOST:8786`` on each, or dask-jobqueue on Slurm or PBS; docs/performance.md). Every worker needs
+  tcp://HOST:8786`` on each, or dask-jobqueue on Slurm or PBS; docs/distributed.md). Every worker needs
   this package installed, the same version.
 
 A worker that dies mid-task (killed, out of memory, its host gone) loses only the task it held: the Dask
@@ -40,7 +40,7 @@ RESUBMITS = 2
 
 DASK_HELP = (
     "run the sweep on Dask: local[:WORKERS] starts a LocalCluster on this machine (default one worker per "
-    "core), tcp://HOST:PORT uses a running scheduler (docs/performance.md)"
+    "core), tcp://HOST:PORT uses a running scheduler (docs/distributed.md)"
 )
 
 
@@ -174,7 +174,7 @@ class Runner:
         def submit(i: int, attempt: int):
             return self._client.submit(fn, work[i], key=f"{name}-{tag}-{i}-{attempt}", pure=False)
 
-        index, attempts, held = {}, dict.fromkeys(order, 0), []
+        index, attempts, held, given_up = {}, dict.fromkeys(order, 0), [], set()
         for i in order:
             f = submit(i, 0)
             index[f.key] = i
@@ -190,6 +190,7 @@ class Runner:
                     raise
                 attempts[i] += 1
                 self.retried += 1
+                given_up.add(future.key)
                 again = submit(i, attempts[i])
                 index[again.key] = i
                 held.append(again)
@@ -197,7 +198,9 @@ class Runner:
                 continue
             if done:
                 done(i, results[i])
-        self.retried += sum(_reruns(self._client, [f.key for f in held]).values())
+        # A task the scheduler gave up on counts the death that ended it too, which it did not run again after.
+        reruns = _reruns(self._client, [f.key for f in held])
+        self.retried += sum(n - (key in given_up) for key, n in reruns.items())
         del held
         return [results[i] for i in range(len(work))]
 

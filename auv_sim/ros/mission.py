@@ -28,7 +28,7 @@ from auv_formation.ros.controller import STANDBY
 from auv_formation.ros.executor import make_executor, spin_until
 from auv_sim.bags.io import BagWriter, signals_held
 from auv_sim.cli import write_json
-from auv_sim.metrics import compute_metrics, link_outages
+from auv_sim.metrics import compute_metrics
 from auv_sim.monitor import status_values
 from auv_sim.ros.autopilot_fleet import AutopilotFleet, AutopilotKind, truth_devices
 from auv_sim.ros.live import MonitorNode
@@ -182,22 +182,30 @@ class LinkFaults:
                 self.say(f"  fault: vehicle {f.vehicle}'s link shaped to {f.kbit_s:g} kbit/s at t = {t_sim:.1f} s")
             else:
                 self.hosts.link(f.vehicle, up=False)
-                self.down[f.vehicle] = (t_sim, (t_sim if self.realtime else wall) + f.for_s, f)
+                self.down[f.vehicle] = (t_sim, self._clock(t_sim, wall) + f.for_s, f)
                 unit = "s" if self.realtime else "s of wall time"
                 self.say(f"  fault: vehicle {f.vehicle}'s link down at t = {t_sim:.1f} s for {f.for_s:g} {unit}")
             self.events.append(event)
         for vehicle, (since, until, f) in list(self.down.items()):
-            if (t_sim if self.realtime else wall) >= until:
+            if self._clock(t_sim, wall) >= until:
                 self.hosts.link(vehicle, up=True)
                 del self.down[vehicle]
                 event = {"t_s": t_sim, "event": "link_up", "vehicle": vehicle, "fault_at_s": f.at_s}
                 self.events.append({**event, "down_s": [since, t_sim]})
                 self.say(f"  fault: vehicle {vehicle}'s link up again at t = {t_sim:.1f} s")
 
+    def _clock(self, t_sim: float, wall: float) -> float:
+        """The time a link's outage is counted in: sim seconds in real time, wall seconds in lockstep."""
+        return t_sim if self.realtime else wall
+
     def note(self, vehicles: list[str]) -> str:
         """Which of the stalled ``vehicles`` (``auvN``) are cut off, in words ('' when none is)."""
-        cut = [f"auv{v}'s link is down since t = {since:.1f} s" for v, (since, _, _) in self.down.items()]
-        return ("; " + ", ".join(cut) + " (a link_down fault)") if cut and vehicles else ""
+        cut = [
+            f"auv{v}'s link is down since t = {since:.1f} s"
+            for v, (since, _, _) in self.down.items()
+            if f"auv{v}" in vehicles
+        ]
+        return ("; " + ", ".join(cut) + " (a link_down fault)") if cut else ""
 
     def restore(self) -> None:
         """Bring back every link still down (the mission ended inside an outage)."""
@@ -427,9 +435,7 @@ def report(mission: Mission) -> dict:
     """The metrics (``metrics.json``) and figures of a flown ``mission``."""
     sc, opts, sim_status = mission.sc, mission.opts, mission.sim_status
     rec = mission.monitor.builder().build()
-    m = compute_metrics(rec, sc.spec, wall_time=mission.wall)
-    if any(ev["event"] == "link_up" for ev in mission.events):
-        m["link_outages"] = link_outages(rec, mission.events)
+    m = compute_metrics(rec, sc.spec, wall_time=mission.wall, events=mission.events)
     m.update(describe(sc))
     m.update(
         mode="realtime" if opts.realtime else "lockstep",
